@@ -76,7 +76,7 @@ def part_costs(loop: TeleimpedanceLoop, steps: int) -> dict[str, float]:
     timed(loop.task, "before_step", "task hooks and metrics")
     timed(loop.task, "after_step", "task hooks and metrics")
     timed(loop, "_observe", "observation")
-    timed(loop._contacts, "read", "contact reader")
+    timed(loop._contacts, "read_wrench", "contact reader")
     timed(loop.sim, "check", "divergence check")
     timed(loop.controller, "output", "controller output (once)")
     saved = {

@@ -8,7 +8,7 @@ oscillator ``z'' + 2 xi w_i z' + w_i^2 z = 0`` with ``w_i = sqrt(k0_i)``. ``D = 
 the special case of unit inertia only, which is why a diagonal-gain controller tuned that way
 has the wrong damping on a real arm.
 
-Pure numpy, no simulation state.
+No simulation state; the arithmetic is compiled (:mod:`teleimp_sim.slave._law`).
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
 from teleimp_sim.errors import ControllerError
+from teleimp_sim.slave._law import damping_design
 
-_dpotrf, _dtrtri, _dsyevd = lapack.dpotrf, lapack.dtrtri, lapack.dsyevd
+_dpotrf = lapack.dpotrf
 
 FloatArray = NDArray[np.float64]
 
@@ -86,14 +87,14 @@ def damping_matrix(K: FloatArray, Lambda: FloatArray, xi: float) -> FloatArray:
 def _design(
     K: FloatArray, L: FloatArray, xi: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """D, Q, k0 and the modes from K and the Cholesky factor L of Lambda (LAPACK, 6x6 fast)."""
-    Linv, _ = _dtrtri(L, lower=1)
-    S = Linv.dot(K).dot(Linv.T)  # L^-1 K L^-T
-    k0, V, _ = _dsyevd(0.5 * (S + S.T))
-    k0 = np.maximum(k0, 0.0)
-    Q = V.T.dot(L.T)  # Q^T Q = L V V^T L^T = Lambda, Q^T diag(k0) Q = L S L^T = K
-    D = (Q.T * (2.0 * xi * np.sqrt(k0))).dot(Q)
-    return 0.5 * (D + D.T), Q, k0, Linv.T.dot(V)
+    """D, Q, k0 and the modes from K and the Cholesky factor L of Lambda (compiled)."""
+    n = K.shape[0]
+    D, Q, modes = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    k0 = np.empty(n)
+    damping_design(
+        np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(L), float(xi), D, Q, k0, modes
+    )
+    return D, Q, k0, modes
 
 
 def cartesian_inertia(J: ArrayLike, Minv: ArrayLike, eps: float = 1e-10) -> FloatArray:

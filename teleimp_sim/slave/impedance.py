@@ -50,31 +50,21 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
-from scipy.linalg import lapack
 
+from teleimp_sim.errors import ControllerError
+from teleimp_sim.slave import _law
+from teleimp_sim.slave._law import design, impedance_tick
 from teleimp_sim.slave.config import ZERO6, ImpedanceConfig, ImpedanceReference
-from teleimp_sim.slave.damping import damping_matrix
 from teleimp_sim.slave.dynamics import MujocoSlaveState, SlaveDynamics
 from teleimp_sim.slave.index import SlaveIndex
-from teleimp_sim.slave.limits import (
-    clip_stiffness,
-    joint_limit_torque,
-    saturate_torque,
-    stiffness_transition_time,
-    velocity_limit_torque,
-)
+from teleimp_sim.slave.limits import clip_stiffness, stiffness_transition_time
 from teleimp_sim.slave.model import N_JOINTS
 
 FloatArray = NDArray[np.float64]
-_EYE6 = np.eye(6)
-_EYE7 = np.eye(N_JOINTS)
 _SINGULAR_EPS = 1e-8  # relative regularization of Lambda^-1 at singular postures
-_dposv = lapack.dposv  # SPD solve (Cholesky), far cheaper than numpy's generic solve on 6x6
-_log3 = pin.log3
 _vdot = np.vdot
-_any = np.logical_or.reduce  # ndarray.any without its Python-level wrapper
+_ZERO7 = np.zeros(N_JOINTS)
 
 
 class ImpedanceOutput(NamedTuple):
@@ -151,71 +141,82 @@ class CartesianImpedanceController:
         self.dt = index.timestep
         self.dynamics = SlaveDynamics(xml, site=cfg.site, gravity_base=index.gravity_base)
         tau_max = index.torque_limit
-        self._tau_max = tau_max
-        self._max_step = np.full(N_JOINTS, cfg.torque_rate_limit * self.dt)
-        self._lower, self._upper = index.joint_range[:, 0], index.joint_range[:, 1]
         margin = cfg.joint_limit_margin
         k_jl = (
             0.5 * tau_max / margin
             if cfg.joint_limit_stiffness is None
             else np.full(N_JOINTS, cfg.joint_limit_stiffness)
         )
-        self._k_jl = k_jl
-        self._d_jl = 0.1 * k_jl if cfg.joint_limit_damping is None else cfg.joint_limit_damping
+        d_jl = 0.1 * k_jl if cfg.joint_limit_damping is None else cfg.joint_limit_damping
         v_max = index.velocity_limit
-        self._v_max = v_max
-        self._d_vl = (
+        d_vl = (
             0.25 * tau_max / (0.1 * v_max)
             if cfg.velocity_limit_damping is None
             else np.full(N_JOINTS, cfg.velocity_limit_damping)
         )
-        # one cheap test per tick: is any joint near a position limit or above its speed, is
-        # any torque above its limit or changing faster than its rate limit?
-        self._x_mid = np.concatenate((0.5 * (self._lower + self._upper), np.zeros(N_JOINTS)))
-        self._x_safe = np.concatenate(
-            (0.5 * (self._upper - self._lower) - margin, cfg.velocity_limit_fraction * v_max)
-        )
-        self._bounds = np.concatenate((self._x_safe, self._max_step, tau_max))
-        self._gravity = not cfg.coriolis_compensation or cfg.tank is not None
-        # per-tick buffers: u = [e; J dq; 1], xb = [q; dq; 1], z = the limit test's vector
+        lower, upper = index.joint_range[:, 0], index.joint_range[:, 1]
+        # the compiled law's per-joint table and constants (slots named in _law)
+        lim = np.zeros((_law.N_LIM, N_JOINTS))
+        lim[_law.L_LOWER], lim[_law.L_UPPER] = lower, upper
+        lim[_law.L_K_JL], lim[_law.L_D_JL] = k_jl, d_jl
+        lim[_law.L_V_MAX], lim[_law.L_D_VL] = v_max, d_vl
+        lim[_law.L_TAU_MAX] = tau_max
+        lim[_law.L_MAX_STEP] = cfg.torque_rate_limit * self.dt
+        lim[_law.L_MID] = 0.5 * (lower + upper)
+        lim[_law.L_SAFE_Q] = 0.5 * (upper - lower) - margin
+        lim[_law.L_SAFE_DQ] = cfg.velocity_limit_fraction * v_max
+        self._lim = lim
+        tank = cfg.tank
+        cf = np.zeros(_law.N_CONFIG)
+        cf[_law.C_DT] = self.dt
+        cf[_law.C_POSTURE_TOL2] = cfg.damping_posture_tol**2
+        cf[_law.C_HAS_TANK] = tank is not None
+        if tank is not None:
+            cf[_law.C_EFFICIENCY] = tank.efficiency
+            cf[_law.C_TANK_MIN] = tank.minimum
+            cf[_law.C_TANK_MAX] = tank.maximum
+        cf[_law.C_CORIOLIS] = cfg.coriolis_compensation
+        cf[_law.C_MARGIN] = margin
+        cf[_law.C_VL_FRACTION] = cfg.velocity_limit_fraction
+        self._cf = cf
+        self._gravity = not cfg.coriolis_compensation or tank is not None
+        # u = [e; J dq; 1], the law's input vector (e and the twist are views)
         self._u = np.zeros(13)
         self._u[12] = 1.0
-        self._e, self._e_p, self._e_r = self._u[:6], self._u[:3], self._u[3:6]
+        self._e = self._u[:6]
         self._tw = self._u[6:12]
-        self._xb = np.zeros(2 * N_JOINTS + 1)
-        self._xb[-1] = 1.0
-        self._x, self._xq, self._xdq = self._xb[:-1], self._xb[:N_JOINTS], self._xb[N_JOINTS:-1]
-        self._z = np.zeros(4 * N_JOINTS)
-        self._zx, self._zr, self._zt = self._z[:14], self._z[14:21], self._z[21:]
+        self._w = np.zeros(6)
+        self._tau = np.zeros(N_JOINTS)
+        self._st = np.zeros(_law.N_STATE)
+        # K, the start and direction of the rate-limited line, the K of the last design
+        self._Ks = np.zeros((4, 6, 6))
+        self._K_view = self._Ks[_law.K_NOW]
+        self._p_d = np.zeros(3)
+        self._v_d = np.zeros(6)
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the small state: stiffness history, damping, tank, posture target, events."""
         self._ref: ImpedanceReference | None = None
-        self._K: FloatArray | None = None  # applied stiffness
-        self._K_start = np.zeros((6, 6))
-        self._dK = np.zeros((6, 6))
-        self._sigma = 1.0  # progress along K_start -> K_start + dK
-        self._dsigma = 1.0  # progress per tick allowed by the rate limit
+        self._has_K = False
+        self._Ks[:] = 0.0
+        st = self._st
+        st[:] = 0.0
+        st[_law.S_SIGMA] = st[_law.S_DSIGMA] = 1.0
+        st[_law.S_KTOL2] = 1.0
+        st[_law.S_VD_ZERO] = 1.0
         self._R_d = np.eye(3)
         self._cmd_flags = (False, False)
         self._D = np.zeros((6, 6))
-        self._K_at_D: FloatArray | None = None
-        self._K_within: FloatArray | None = None  # a K found within the tolerance of K_at_D
-        self._K_tol2 = 1.0
-        self._q_at_D = np.zeros(N_JOINTS)
-        self._posture_tol2 = self.config.damping_posture_tol**2
+        self._lim[_law.L_Q_AT_D] = 0.0
         self._Lam = np.eye(6)
-        self._P = _EYE7.copy()  # nullspace projector N^T of the last design
+        self._P = np.eye(N_JOINTS)  # nullspace projector N^T of the last design
         self._q_null: FloatArray | None = None
         self._kn_qn = np.zeros(N_JOINTS)
-        self._vd_zero = True
         # [w; D (v_d - v)] = M12 [e; v; 1] and tau_null = G [q; dq; 1]
         self._M12 = np.zeros((12, 13))
-        self._Mw, self._MD = self._M12[:6], self._M12[6:]
         self._G = np.zeros((N_JOINTS, 2 * N_JOINTS + 1))
-        self._tau_prev: FloatArray | None = None
         self._last: tuple | None = None
         tank = self.config.tank
         self.tank_energy = tank.initial if tank is not None else float("nan")
@@ -237,7 +238,16 @@ class CartesianImpedanceController:
     @property
     def stiffness(self) -> FloatArray | None:
         """The stiffness applied at the last tick [N/m, N/rad, N m/rad] (None before any)."""
-        return None if self._K is None else self._K.copy()
+        return self._K_view.copy() if self._has_K else None
+
+    @property
+    def tank_energy(self) -> float:
+        """The energy tank's level [J] (nan without a tank)."""
+        return float(self._st[_law.S_TANK]) if self.config.tank is not None else float("nan")
+
+    @tank_energy.setter
+    def tank_energy(self, value: float) -> None:
+        self._st[_law.S_TANK] = value
 
     def set_posture(self, q_null: FloatArray) -> None:
         """Set the nullspace posture target [rad]."""
@@ -247,15 +257,16 @@ class CartesianImpedanceController:
 
     # -------------------------------------------------------------- reference
     def _set_K(self, K: FloatArray) -> None:
-        self._K = K
+        self._K_view[:] = K
         self._M12[:6, :6] = K
+        self._has_K = True
 
     def _set_constants(self) -> None:
         """The constant column of M12: D v_d + F_ff and D v_d."""
         ref = self._ref
         if ref is None:
             return
-        if self._vd_zero:
+        if self._st[_law.S_VD_ZERO]:
             self._M12[:6, 12] = ref.wrench
             self._M12[6:, 12] = 0.0
         else:
@@ -270,56 +281,54 @@ class CartesianImpedanceController:
         R_d = np.empty(9)
         mujoco.mju_quat2Mat(R_d, ref.quat)  # (w, x, y, z) order, unit (the reference's)
         self._R_d = R_d.reshape(3, 3)
+        self._p_d[:] = ref.position
         if ref.q_null is not None:
             self.set_posture(ref.q_null)
         v = ref.velocity
-        self._vd_zero = v is ZERO6 or not v.any()
-        if self._K is None:  # the first command applies at once
+        vd_zero = v is ZERO6 or not v.any()
+        self._v_d[:] = v
+        st, Ks = self._st, self._Ks
+        st[_law.S_VD_ZERO] = vd_zero
+        if not self._has_K:  # the first command applies at once
             self._set_K(cmd.K)
-            self._K_start, self._dK, self._sigma = cmd.K, np.zeros((6, 6)), 1.0
+            Ks[_law.K_START] = cmd.K
+            Ks[_law.K_DELTA] = 0.0
+            st[_law.S_SIGMA] = 1.0
         else:
+            K = self._K_view
             duration = stiffness_transition_time(
-                self._K, cmd.K, cfg.stiffness_rate_trans, cfg.stiffness_rate_rot
+                K, cmd.K, cfg.stiffness_rate_trans, cfg.stiffness_rate_rot
             )
+            Ks[_law.K_START] = K
             if duration > 0.0:  # a straight line from the current K, at the rate limit
-                self._K_start = self._K
-                self._dK = cmd.K - self._K
-                self._sigma = 0.0
-                self._dsigma = 1.0 if duration <= self.dt else self.dt / duration
+                np.subtract(cmd.K, K, out=Ks[_law.K_DELTA])
+                st[_law.S_SIGMA] = 0.0
+                st[_law.S_DSIGMA] = 1.0 if duration <= self.dt else self.dt / duration
             else:  # already there: stop any transition towards an older command
-                self._K_start, self._dK, self._sigma = self._K, np.zeros((6, 6)), 1.0
+                Ks[_law.K_DELTA] = 0.0
+                st[_law.S_SIGMA] = 1.0
         self._ref = ref
         self._set_constants()
 
     # ---------------------------------------------------------------- designs
-    def _design_dynamics(self, q: FloatArray, J: FloatArray) -> None:
-        """Lambda, the dynamically consistent inverse and the nullspace projector at q."""
-        Minv = self.dynamics.inverse_inertia(q)
-        JT = J.T
-        JMinv = J.dot(Minv)
-        Lam_inv = JMinv.dot(JT)
-        _, JsharpT, info = _dposv(Lam_inv, JMinv)
-        if info != 0:  # singular posture: regularize
-            Lam_inv = Lam_inv + _SINGULAR_EPS * np.trace(Lam_inv) * _EYE6
-            _, JsharpT, info = _dposv(Lam_inv, JMinv)
-        self._Lam = _dposv(Lam_inv, _EYE6)[1]
-        P = _EYE7 - JT.dot(JsharpT)
-        self._P = P
+    def _redesign(self, q: FloatArray, J: FloatArray) -> None:
+        """Lambda, the dynamically consistent inverse, the nullspace projector and the damping
+        at posture q with the K of the last tick (compiled: :func:`_law.design`)."""
         cfg = self.config
-        G = self._G
-        G[:, :N_JOINTS] = -cfg.nullspace_stiffness * P
-        G[:, N_JOINTS:-1] = -cfg.nullspace_damping * P
-        G[:, -1] = P.dot(self._kn_qn)
-        self._q_at_D = np.array(q, dtype=float)
-
-    def _design_damping(self, K: FloatArray) -> None:
-        D = damping_matrix(K, self._Lam, self.config.damping_ratio)
-        self._D = D
-        self._M12[:6, 6:12] = -D
-        self._M12[6:, 6:12] = -D
+        K = self._Ks[_law.K_AT_D]
+        K[:] = self._K_view
+        ok = design(
+            self.dynamics.inverse_inertia(q), J, K, self._kn_qn, cfg.damping_ratio,
+            cfg.nullspace_stiffness, cfg.nullspace_damping, _SINGULAR_EPS,
+            self._Lam, self._P, self._G, self._M12, self._D,
+        )  # fmt: skip
+        if not ok:
+            raise ControllerError("the Cartesian inertia Lambda is not positive definite")
+        self._lim[_law.L_Q_AT_D] = q
         self._set_constants()
-        self._K_at_D = self._K_within = K
-        self._K_tol2 = self.config.damping_update_tol**2 * max(float(_vdot(K, K)), 1e-24)
+        st = self._st
+        st[_law.S_KTOL2] = cfg.damping_update_tol**2 * max(float(_vdot(K, K)), 1e-24)
+        st[_law.S_HAS_DESIGN] = 1.0
 
     # ------------------------------------------------------------- evaluation
     def __call__(self, data: mujoco.MjData, ref: ImpedanceReference) -> ImpedanceOutput:
@@ -334,8 +343,11 @@ class CartesianImpedanceController:
         time step. Kinematics and dynamics come from pinocchio.
         """
         dyn = self.dynamics
+        q = np.ascontiguousarray(q, dtype=float)
+        dq = np.ascontiguousarray(dq, dtype=float)
         dyn.update_kinematics(q, dq, gravity=self._gravity)
-        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, dyn.g, ref)
+        g = dyn.g if self._gravity else _ZERO7
+        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref)
         return self.output()
 
     def torque(self, state: MujocoSlaveState, ref: ImpedanceReference) -> FloatArray:
@@ -344,6 +356,8 @@ class CartesianImpedanceController:
         ``state`` must read the data whose position and velocity stages were computed for its
         current ``qpos``/``qvel`` (after ``mj_step1`` or ``mj_forward``); call once per
         physics tick, like :meth:`compute`. :meth:`output` gives the rest of the evaluation.
+        The returned array is the controller's own buffer, overwritten at the next tick:
+        copy it to keep it.
         """
         state.update(self._gravity)
         return self._tick(state.q, state.dq, state.p, state.R, state.J, state.nle, state.g, ref)
@@ -356,28 +370,30 @@ class CartesianImpedanceController:
         """
         if self._last is None:
             raise RuntimeError("the controller has not been evaluated since its reset")
-        (tau, K, D, w, p, R, e_jl, tank_limited, saturated, rate_lim, jl, vl, upd) = self._last
+        p, R, status, upd = self._last
         e = self._e.copy()
+        K = self._K_view.copy()
         projected, clipped = self._cmd_flags
+        st = self._st
         return ImpedanceOutput(
-            tau,
+            self._tau.copy(),
             K,
-            D,
+            self._D.copy(),
             e,
-            w,
+            self._w.copy(),
             np.array(p),
             np.array(R),
             self._tw.copy(),
             self.tank_energy,
-            0.5 * float(e.dot(K.dot(e))) + e_jl,
+            0.5 * float(e.dot(K.dot(e))) + float(st[_law.S_EJL]),
             projected,
             clipped,
-            self._sigma < 1.0,
-            tank_limited,
-            saturated,
-            rate_lim,
-            jl,
-            vl,
+            bool(st[_law.S_SIGMA] < 1.0),
+            bool(status & _law.TANK_LIMITED),
+            bool(status & _law.SATURATED),
+            bool(status & _law.TORQUE_RATE_LIMITED),
+            bool(status & _law.JOINT_LIMIT_ACTIVE),
+            bool(status & _law.VELOCITY_LIMIT_ACTIVE),
             upd,
         )
 
@@ -389,157 +405,42 @@ class CartesianImpedanceController:
         R: FloatArray,
         J: FloatArray,
         nle: FloatArray,
-        g: FloatArray | None,
+        g: FloatArray,
         ref: ImpedanceReference,
     ) -> FloatArray:
-        """The control law of one tick (see the module docstring); returns the torque."""
-        cfg = self.config
+        """The control law of one tick (see the module docstring); returns the torque.
+
+        The law itself is compiled (:func:`teleimp_sim.slave._law.impedance_tick`); here are
+        a new reference and the redesign when the law asks for one.
+        """
         if ref is not self._ref:
             self._new_reference(ref)
         if self._q_null is None:
             self.set_posture(q)
-        tank = cfg.tank
-        coriolis = cfg.coriolis_compensation
-
-        # pose error (quaternion log map, base frame) and twist, into u = [e; v; 1]
-        np.subtract(ref.position, p, out=self._e_p)
-        self._e_r[:] = _log3(self._R_d.dot(R.T))
-        tw = self._tw
-        np.dot(J, dq, out=tw)
-
-        # redesign when the posture or K (of the last tick) changed enough
-        K = self._K
-        dq_D = q - self._q_at_D
-        damping_updated = self._K_at_D is None or bool(dq_D.dot(dq_D) > self._posture_tol2)
-        if not damping_updated and K is not self._K_within:
-            diff = K - self._K_at_D
-            damping_updated = bool(_vdot(diff, diff) > self._K_tol2)
-            if not damping_updated:
-                self._K_within = K
+        args = (
+            self._p_d, self._R_d, self._v_d, self._u, self._Ks, self._M12, self._G,
+            self._lim, self._cf, self._st, self._tau, self._w,
+        )  # fmt: skip
+        status = impedance_tick(q, dq, p, R, J, nle, g, *args, True)
+        damping_updated = status == _law.NEEDS_DESIGN
         if damping_updated:
-            self._design_dynamics(q, J)
-            self._design_damping(K)
-
-        # wrench with the K of the last tick, and the damper's force D (v_d - v)
-        u = self._u
-        w = self._Mw.dot(u)
-        Dv = self._MD.dot(u)
-        # nullspace posture task, projected onto the nullspace of the task
-        self._xq[:] = q
-        self._xdq[:] = dq
-        tau_null = self._G.dot(self._xb)
-
-        # stiffness step along the rate-limited line, paid for by the tank
-        step = self._dsigma
-        if step > 1.0 - self._sigma:
-            step = 1.0 - self._sigma
-        gamma = 1.0
-        tank_limited = False
-        if tank is not None:
-            # passivity.tank_fractions, written out (the hot path): book the flows, scale the
-            # gated demands (stiffness step, nullspace torque) to what the tank can pay
-            dt = self.dt
-            if step > 0:
-                e = self._e
-                e_stiff = 0.5 * step * float(e.dot(self._dK.dot(e)))
-            else:
-                e_stiff = 0.0
-            if self._vd_zero:
-                dissipated = -float(tw.dot(Dv))
-            else:
-                dissipated = float((ref.velocity - tw).dot(Dv))
-            gain = tank.efficiency * (dissipated if dissipated > 0.0 else 0.0) * dt
-            if coriolis:
-                gain -= float(dq.dot(nle) - dq.dot(g)) * dt
-            e_null = float(dq.dot(tau_null)) * dt
-            energy = self.tank_energy
-            demand = (e_stiff if e_stiff > 0.0 else 0.0) + (e_null if e_null > 0.0 else 0.0)
-            if demand > 0.0:
-                budget = (
-                    energy
-                    + gain
-                    - tank.minimum
-                    - (e_stiff if e_stiff < 0.0 else 0.0)
-                    - (e_null if e_null < 0.0 else 0.0)
-                )
-                if demand > budget:
-                    beta = (budget if budget > 0.0 else 0.0) / demand
-                    tank_limited = True
-                    if e_stiff > 0:
-                        step *= beta
-                        e_stiff *= beta
-                    if e_null > 0:
-                        gamma = beta
-                        e_null *= beta
-            energy = energy + gain - e_stiff - e_null
-            self.tank_energy = energy if energy < tank.maximum else tank.maximum
-        if step > 0:
-            self._sigma = min(1.0, self._sigma + step)
-            K_new = self._K_start + self._sigma * self._dK
-            w += (K_new - K).dot(self._e)
-            self._set_K(K_new)
-            K = K_new
-
-        tau = J.T.dot(w)
-        tau += nle if coriolis else g
-        if gamma == 1.0:
-            tau += tau_null
-        else:
-            tau += gamma * tau_null
-
-        # joint-position and joint-velocity limits (applied directly, outside the projection),
-        # torque rate and torque limits: one test, the work only when something is close
-        e_jl = 0.0
-        jl_active = vl_active = saturated = tau_rate_limited = False
-        z = self._z
-        np.subtract(self._x, self._x_mid, out=self._zx)
-        prev = self._tau_prev
-        if prev is not None:
-            np.subtract(tau, prev, out=self._zr)
-            self._zt[:] = tau
-        np.abs(z, out=z)
-        if prev is None or _any(z > self._bounds):
-            if _any(self._zx > self._x_safe):
-                tau_jl, jl_active, e_jl = joint_limit_torque(
-                    q, dq, self._lower, self._upper, cfg.joint_limit_margin, self._k_jl, self._d_jl
-                )
-                tau_vl, vl_active = velocity_limit_torque(
-                    dq, self._v_max, cfg.velocity_limit_fraction, self._d_vl
-                )
-                tau += tau_jl + tau_vl
-            tau, saturated, tau_rate_limited = saturate_torque(
-                tau, prev, self._tau_max, self._max_step
-            )
-        self._tau_prev = tau
-        self._last = (
-            tau,
-            K,
-            self._D,
-            w,
-            p,
-            R,
-            e_jl,
-            tank_limited,
-            saturated,
-            tau_rate_limited,
-            jl_active,
-            vl_active,
-            damping_updated,
-        )
+            # redesign at this posture with the K of the last tick, then the law again
+            self._redesign(q, J)
+            status = impedance_tick(q, dq, p, R, J, nle, g, *args, False)
+        self._last = (p, R, status, damping_updated)
 
         projected, clipped = self._cmd_flags
-        rate_limited = self._sigma < 1.0
-        if projected or clipped or rate_limited or tank_limited or saturated:
+        rate_limited = self._st[_law.S_SIGMA] < 1.0
+        if status or projected or clipped or rate_limited or damping_updated:
             ev = self.events
             ev["projected"] += projected
             ev["clipped"] += clipped
-            ev["rate_limited"] += rate_limited
-            ev["tank_limited"] += tank_limited
-            ev["torque_saturated"] += saturated
-        if tau_rate_limited or jl_active or vl_active or damping_updated:
-            ev = self.events
-            ev["torque_rate_limited"] += tau_rate_limited
-            ev["joint_limit_active"] += jl_active
-            ev["velocity_limit_active"] += vl_active
+            ev["rate_limited"] += bool(rate_limited)
+            if status:
+                ev["tank_limited"] += bool(status & _law.TANK_LIMITED)
+                ev["torque_saturated"] += bool(status & _law.SATURATED)
+                ev["torque_rate_limited"] += bool(status & _law.TORQUE_RATE_LIMITED)
+                ev["joint_limit_active"] += bool(status & _law.JOINT_LIMIT_ACTIVE)
+                ev["velocity_limit_active"] += bool(status & _law.VELOCITY_LIMIT_ACTIVE)
             ev["damping_updated"] += damping_updated
-        return tau
+        return self._tau

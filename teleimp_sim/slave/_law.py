@@ -1,0 +1,492 @@
+"""The per-tick control law of :class:`~teleimp_sim.slave.impedance.CartesianImpedanceController`,
+compiled with numba.
+
+This is the one implementation of the law of one physics tick (pose error, twist, wrench,
+nullspace torque, the energy tank's bookkeeping, the stiffness step, bias compensation, joint
+and velocity limits, torque rate and torque saturation); the controller keeps the rare work in
+Python (a new reference, the redesign of Lambda, N^T and D, which needs LAPACK and pinocchio)
+and the per-tick work here, where it costs about a microsecond instead of some thirty in numpy
+calls. The arithmetic is that of the module docstring of
+:mod:`teleimp_sim.slave.impedance`; ``tests/test_slave_law.py`` checks it against a plain
+numpy evaluation of the same formulas.
+
+The state the law reads and updates lives in a few float arrays owned by the controller; the
+slots are named by the constants below. Compiled functions are cached on disk
+(``cache=True``): the first run on a machine compiles them (a few seconds), later runs load
+them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# bits of the status that impedance_tick returns
+NEEDS_DESIGN = 1  # the posture or K moved past its tolerance: redesign, then call again
+TANK_LIMITED = 2
+SATURATED = 4
+TORQUE_RATE_LIMITED = 8
+JOINT_LIMIT_ACTIVE = 16
+VELOCITY_LIMIT_ACTIVE = 32
+
+# slots of the controller's state vector ``st``
+S_SIGMA = 0  # progress along K_start -> K_start + dK
+S_DSIGMA = 1  # progress per tick allowed by the rate limit
+S_TANK = 2  # tank energy [J]
+S_EJL = 3  # joint-limit spring energy of the last tick [J]
+S_HAS_PREV = 4  # 1 once a torque was sent (the torque-rate limit applies)
+S_KTOL2 = 5  # squared Frobenius tolerance on K - K_at_D
+S_VD_ZERO = 6  # 1 when the reference velocity is zero
+S_HAS_DESIGN = 7  # 1 once Lambda, N^T and D were designed
+S_GAMMA = 8  # scale the tank applied to the nullspace torque in the last tick
+N_STATE = 9
+
+# slots of the constant configuration vector ``cf``
+C_DT = 0
+C_POSTURE_TOL2 = 1
+C_HAS_TANK = 2
+C_EFFICIENCY = 3
+C_TANK_MIN = 4
+C_TANK_MAX = 5
+C_CORIOLIS = 6
+C_MARGIN = 7
+C_VL_FRACTION = 8
+N_CONFIG = 9
+
+# rows of the per-joint table ``lim`` (n_rows x 7)
+L_Q_AT_D = 0  # posture of the last design [rad]
+L_LOWER = 1
+L_UPPER = 2
+L_K_JL = 3
+L_D_JL = 4
+L_V_MAX = 5
+L_D_VL = 6
+L_TAU_MAX = 7
+L_MAX_STEP = 8
+L_MID = 9  # middle of the joint range [rad]
+L_SAFE_Q = 10  # half range minus the margin [rad]
+L_SAFE_DQ = 11  # velocity where braking starts [rad/s]
+N_LIM = 12
+
+# matrices of ``Ks`` (4 x 6 x 6)
+K_NOW = 0  # applied stiffness
+K_START = 1  # start of the rate-limited line
+K_DELTA = 2  # its direction
+K_AT_D = 3  # the K of the last damping design
+
+
+@njit(cache=True, nogil=True)
+def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Rotation vector of the rotation matrix ``R`` into ``out`` (angle in [0, pi]).
+
+    Through the unit quaternion (Shepperd's method, the branch of the largest component), so
+    it is accurate at every angle, near 0 and near pi included.
+    """
+    r00, r11, r22 = R[0, 0], R[1, 1], R[2, 2]
+    tr = r00 + r11 + r22
+    if tr >= r00 and tr >= r11 and tr >= r22:
+        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        w = 0.25 * s
+        x = (R[2, 1] - R[1, 2]) / s
+        y = (R[0, 2] - R[2, 0]) / s
+        z = (R[1, 0] - R[0, 1]) / s
+    elif r00 >= r11 and r00 >= r22:
+        s = 2.0 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
+        w = (R[2, 1] - R[1, 2]) / s
+        x = 0.25 * s
+        y = (R[0, 1] + R[1, 0]) / s
+        z = (R[0, 2] + R[2, 0]) / s
+    elif r11 >= r22:
+        s = 2.0 * math.sqrt(max(1.0 + r11 - r00 - r22, 0.0))
+        w = (R[0, 2] - R[2, 0]) / s
+        x = (R[0, 1] + R[1, 0]) / s
+        y = 0.25 * s
+        z = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(max(1.0 + r22 - r00 - r11, 0.0))
+        w = (R[1, 0] - R[0, 1]) / s
+        x = (R[0, 2] + R[2, 0]) / s
+        y = (R[1, 2] + R[2, 1]) / s
+        z = 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    # theta / sin(theta / 2) * ... : the angle 2 atan2(n, w) along the unit axis (x, y, z) / n;
+    # below n = 1e-8 the series 2 / w (1 - n^2 / (3 w^2)) is exact to double precision
+    f = 2.0 * math.atan2(n, w) / n if n > 1e-8 else 2.0 / w
+    out[0] = f * x
+    out[1] = f * y
+    out[2] = f * z
+
+
+@njit(cache=True, nogil=True)
+def impedance_tick(
+    q: np.ndarray,
+    dq: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    J: np.ndarray,
+    nle: np.ndarray,
+    g: np.ndarray,
+    p_d: np.ndarray,
+    R_d: np.ndarray,
+    v_d: np.ndarray,
+    u: np.ndarray,
+    Ks: np.ndarray,
+    M12: np.ndarray,
+    G: np.ndarray,
+    lim: np.ndarray,
+    cf: np.ndarray,
+    st: np.ndarray,
+    tau: np.ndarray,
+    w: np.ndarray,
+    check_design: bool,
+) -> int:  # pragma: no cover - compiled
+    """One tick of the law; writes ``u = [e; J dq; 1]``, ``w``, ``tau`` (also the torque sent,
+    read back next tick for the rate limit) and ``st``; returns the status bits.
+
+    With ``check_design``, returns ``NEEDS_DESIGN`` (and nothing else is touched beyond
+    ``u``) when the posture or K moved past its tolerance since the last design; the caller
+    then redesigns and calls again without the check.
+    """
+    n = q.shape[0]
+    # pose error (quaternion log map, base frame) and twist: u = [e; J dq; 1]
+    for i in range(3):
+        u[i] = p_d[i] - p[i]
+    Re = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Re[i, j] = R_d[i, 0] * R[j, 0] + R_d[i, 1] * R[j, 1] + R_d[i, 2] * R[j, 2]
+    log3(Re, u[3:6])
+    for i in range(6):
+        acc = 0.0
+        for j in range(n):
+            acc += J[i, j] * dq[j]
+        u[6 + i] = acc
+
+    K = Ks[K_NOW]
+    if check_design:
+        if st[S_HAS_DESIGN] == 0.0:
+            return NEEDS_DESIGN
+        acc = 0.0
+        for j in range(n):
+            d = q[j] - lim[L_Q_AT_D, j]
+            acc += d * d
+        if acc > cf[C_POSTURE_TOL2]:
+            return NEEDS_DESIGN
+        K_D = Ks[K_AT_D]
+        acc = 0.0
+        for i in range(6):
+            for j in range(6):
+                d = K[i, j] - K_D[i, j]
+                acc += d * d
+        if acc > st[S_KTOL2]:
+            return NEEDS_DESIGN
+
+    # wrench with the K of the last tick, and the damper's force D (v_d - v)
+    Dv = np.empty(6)
+    for i in range(6):
+        a = 0.0
+        b = 0.0
+        for j in range(13):
+            a += M12[i, j] * u[j]
+            b += M12[6 + i, j] * u[j]
+        w[i] = a
+        Dv[i] = b
+    # nullspace posture task G [q; dq; 1]
+    tau_null = np.empty(n)
+    for i in range(n):
+        acc = G[i, 2 * n]
+        for j in range(n):
+            acc += G[i, j] * q[j] + G[i, n + j] * dq[j]
+        tau_null[i] = acc
+
+    # stiffness step along the rate-limited line, paid for by the tank
+    sigma = st[S_SIGMA]
+    step = st[S_DSIGMA]
+    if step > 1.0 - sigma:
+        step = 1.0 - sigma
+    gamma = 1.0
+    status = 0
+    if cf[C_HAS_TANK] != 0.0:
+        dt = cf[C_DT]
+        e_stiff = 0.0
+        if step > 0.0:
+            dK = Ks[K_DELTA]
+            acc = 0.0
+            for i in range(6):
+                row = 0.0
+                for j in range(6):
+                    row += dK[i, j] * u[j]
+                acc += u[i] * row
+            e_stiff = 0.5 * step * acc
+        dissipated = 0.0
+        if st[S_VD_ZERO] != 0.0:
+            for i in range(6):
+                dissipated -= u[6 + i] * Dv[i]
+        else:
+            for i in range(6):
+                dissipated += (v_d[i] - u[6 + i]) * Dv[i]
+        gain = cf[C_EFFICIENCY] * (dissipated if dissipated > 0.0 else 0.0) * dt
+        if cf[C_CORIOLIS] != 0.0:
+            a = 0.0
+            b = 0.0
+            for j in range(n):
+                a += dq[j] * nle[j]
+                b += dq[j] * g[j]
+            gain -= (a - b) * dt
+        acc = 0.0
+        for j in range(n):
+            acc += dq[j] * tau_null[j]
+        e_null = acc * dt
+        energy = st[S_TANK]
+        demand = (e_stiff if e_stiff > 0.0 else 0.0) + (e_null if e_null > 0.0 else 0.0)
+        if demand > 0.0:
+            budget = (
+                energy
+                + gain
+                - cf[C_TANK_MIN]
+                - (e_stiff if e_stiff < 0.0 else 0.0)
+                - (e_null if e_null < 0.0 else 0.0)
+            )
+            if demand > budget:
+                beta = (budget if budget > 0.0 else 0.0) / demand
+                status |= TANK_LIMITED
+                if e_stiff > 0.0:
+                    step *= beta
+                    e_stiff *= beta
+                if e_null > 0.0:
+                    gamma = beta
+                    e_null *= beta
+        energy = energy + gain - e_stiff - e_null
+        st[S_TANK] = energy if energy < cf[C_TANK_MAX] else cf[C_TANK_MAX]
+    st[S_GAMMA] = gamma
+    if step > 0.0:
+        sigma = min(1.0, sigma + step)
+        st[S_SIGMA] = sigma
+        K0 = Ks[K_START]
+        dK = Ks[K_DELTA]
+        for i in range(6):
+            acc = 0.0
+            for j in range(6):
+                k_new = K0[i, j] + sigma * dK[i, j]
+                acc += (k_new - K[i, j]) * u[j]
+                K[i, j] = k_new
+                M12[i, j] = k_new
+            w[i] += acc
+
+    # tau = J^T w + bias + gamma tau_null
+    bias = nle if cf[C_CORIOLIS] != 0.0 else g
+    new = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(6):
+            acc += J[i, j] * w[i]
+        new[j] = acc + bias[j] + gamma * tau_null[j]
+
+    # joint-position and joint-velocity limits, torque rate and torque limits: one test, the
+    # work only when something is close
+    has_prev = st[S_HAS_PREV] != 0.0
+    e_jl = 0.0
+    near = not has_prev
+    near_joint = False
+    for j in range(n):
+        if abs(q[j] - lim[L_MID, j]) > lim[L_SAFE_Q, j] or abs(dq[j]) > lim[L_SAFE_DQ, j]:
+            near_joint = True
+        if abs(new[j]) > lim[L_TAU_MAX, j]:
+            near = True
+        elif has_prev and abs(new[j] - tau[j]) > lim[L_MAX_STEP, j]:
+            near = True
+    if near or near_joint:
+        if near_joint:
+            # joint-limit zone: a one-sided spring-damper inside the margin
+            margin = cf[C_MARGIN]
+            closest = np.inf
+            for j in range(n):
+                dist = min(q[j] - lim[L_LOWER, j], lim[L_UPPER, j] - q[j])
+                if dist < closest:
+                    closest = dist
+            if closest < margin:
+                status |= JOINT_LIMIT_ACTIVE
+                for j in range(n):
+                    pen_lo = max(lim[L_LOWER, j] + margin - q[j], 0.0)
+                    pen_hi = max(q[j] - (lim[L_UPPER, j] - margin), 0.0)
+                    k_jl = lim[L_K_JL, j]
+                    new[j] += k_jl * (pen_lo - pen_hi)
+                    if pen_lo > 0.0 or pen_hi > 0.0:
+                        new[j] -= lim[L_D_JL, j] * dq[j]
+                    e_jl += 0.5 * k_jl * (pen_lo * pen_lo + pen_hi * pen_hi)
+            # velocity braking above a fraction of the limit
+            fraction = cf[C_VL_FRACTION]
+            fastest = -np.inf
+            for j in range(n):
+                excess = abs(dq[j]) - fraction * lim[L_V_MAX, j]
+                if excess > fastest:
+                    fastest = excess
+            if fastest > 0.0:
+                status |= VELOCITY_LIMIT_ACTIVE
+                for j in range(n):
+                    excess = abs(dq[j]) - fraction * lim[L_V_MAX, j]
+                    if excess > 0.0:
+                        new[j] -= lim[L_D_VL, j] * excess * (1.0 if dq[j] > 0.0 else -1.0)
+        # torque rate, then torque saturation
+        if has_prev:
+            for j in range(n):
+                if abs(new[j] - tau[j]) > lim[L_MAX_STEP, j]:
+                    status |= TORQUE_RATE_LIMITED
+            if status & TORQUE_RATE_LIMITED:
+                for j in range(n):
+                    ms = lim[L_MAX_STEP, j]
+                    new[j] = min(max(new[j], tau[j] - ms), tau[j] + ms)
+        for j in range(n):
+            t_max = lim[L_TAU_MAX, j]
+            if abs(new[j]) > t_max:
+                status |= SATURATED
+        if status & SATURATED:
+            for j in range(n):
+                t_max = lim[L_TAU_MAX, j]
+                new[j] = min(max(new[j], -t_max), t_max)
+    for j in range(n):
+        tau[j] = new[j]
+    st[S_HAS_PREV] = 1.0
+    st[S_EJL] = e_jl
+    return status
+
+
+# ---------------------------------------------------------------------------- designs
+@njit(cache=True, nogil=True)
+def cholesky(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Lower Cholesky factor of the symmetric ``A`` into ``L``; False if not positive definite
+    (the lower triangle of ``A`` is read)."""
+    n = A.shape[0]
+    for j in range(n):
+        acc = A[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        ljj = math.sqrt(acc)
+        L[j, j] = ljj
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / ljj
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True, nogil=True)
+def cholesky_solve(L: np.ndarray, B: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover
+    """``X = (L L^T)^-1 B`` for the lower Cholesky factor ``L`` (B and X: n x m)."""
+    n, m = B.shape
+    for c in range(m):
+        for i in range(n):  # L y = b
+            acc = B[i, c]
+            for k in range(i):
+                acc -= L[i, k] * X[k, c]
+            X[i, c] = acc / L[i, i]
+        for i in range(n - 1, -1, -1):  # L^T x = y
+            acc = X[i, c]
+            for k in range(i + 1, n):
+                acc -= L[k, i] * X[k, c]
+            X[i, c] = acc / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def damping_design(
+    K: np.ndarray,
+    L: np.ndarray,
+    xi: float,
+    D: np.ndarray,
+    Q: np.ndarray,
+    k0: np.ndarray,
+    modes: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Double diagonalization from K and the lower Cholesky factor L of Lambda: D, Q (with
+    ``Q^T Q = Lambda``, ``Q^T diag(k0) Q = K``), the modal stiffnesses k0 and the mode shapes
+    ``L^-T V`` (columns)."""
+    n = K.shape[0]
+    Linv = np.zeros((n, n))
+    for c in range(n):  # L^-1 column by column (forward substitution)
+        for i in range(c, n):
+            acc = 1.0 if i == c else 0.0
+            for k in range(c, i):
+                acc -= L[i, k] * Linv[k, c]
+            Linv[i, c] = acc / L[i, i]
+    S = Linv @ np.ascontiguousarray(K) @ Linv.T  # L^-1 K L^-T
+    S = 0.5 * (S + S.T)
+    w, V = np.linalg.eigh(S)
+    for i in range(n):
+        k0[i] = w[i] if w[i] > 0.0 else 0.0
+    Qm = V.T @ L.T
+    Q[:, :] = Qm
+    s = np.empty(n)
+    for i in range(n):
+        s[i] = 2.0 * xi * math.sqrt(k0[i])
+    Dm = (Qm.T * s) @ Qm
+    for i in range(n):
+        for j in range(n):
+            D[i, j] = 0.5 * (Dm[i, j] + Dm[j, i])
+    modes[:, :] = Linv.T @ V
+
+
+@njit(cache=True, nogil=True)
+def design(
+    Minv: np.ndarray,
+    J: np.ndarray,
+    K: np.ndarray,
+    kn_qn: np.ndarray,
+    xi: float,
+    k_null: float,
+    d_null: float,
+    eps: float,
+    Lam: np.ndarray,
+    P: np.ndarray,
+    G: np.ndarray,
+    M12: np.ndarray,
+    D: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """The redesign at one posture: ``Lambda = (J M^-1 J^T)^-1`` (regularized by ``eps`` times
+    its inverse's trace at a singular posture), the nullspace projector
+    ``N^T = I - J^T J#^T`` with ``J# = M^-1 J^T Lambda``, the nullspace gains ``G`` and the
+    damping D of (K, Lambda) written into M12; False if Lambda is not positive definite."""
+    n = J.shape[1]
+    JMinv = np.ascontiguousarray(J) @ np.ascontiguousarray(Minv)
+    Lam_inv = JMinv @ np.ascontiguousarray(J).T
+    L = np.zeros((6, 6))
+    if not cholesky(Lam_inv, L):  # singular posture: regularize
+        tr = 0.0
+        for i in range(6):
+            tr += Lam_inv[i, i]
+        for i in range(6):
+            Lam_inv[i, i] += eps * tr
+        if not cholesky(Lam_inv, L):
+            return False
+    JsharpT = np.empty((6, n))
+    cholesky_solve(L, JMinv, JsharpT)
+    cholesky_solve(L, np.eye(6), Lam)
+    Pm = np.eye(n) - np.ascontiguousarray(J).T @ JsharpT
+    P[:, :] = Pm
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            G[i, j] = -k_null * Pm[i, j]
+            G[i, n + j] = -d_null * Pm[i, j]
+            acc += Pm[i, j] * kn_qn[j]
+        G[i, 2 * n] = acc
+    LL = np.zeros((6, 6))
+    if not cholesky(Lam, LL):
+        return False
+    Q = np.empty((6, 6))
+    k0 = np.empty(6)
+    modes = np.empty((6, 6))
+    damping_design(K, LL, xi, D, Q, k0, modes)
+    for i in range(6):
+        for j in range(6):
+            M12[i, 6 + j] = -D[i, j]
+            M12[6 + i, 6 + j] = -D[i, j]
+    return True
