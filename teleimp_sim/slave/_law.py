@@ -122,6 +122,79 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def add_joint_limit(
+    q: np.ndarray,
+    dq: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    margin: float,
+    k: np.ndarray,
+    d: np.ndarray,
+    tau: np.ndarray,
+) -> tuple[bool, float]:  # pragma: no cover - compiled
+    """Add the joint-limit zone's torque to ``tau``: inside ``margin`` of a limit a one-sided
+    spring ``k`` pushes back and a damper ``d`` resists motion; returns (active, the springs'
+    energy [J])."""
+    n = q.shape[0]
+    closest = np.inf
+    for j in range(n):
+        dist = min(q[j] - lower[j], upper[j] - q[j])
+        if dist < closest:
+            closest = dist
+    if closest >= margin:
+        return False, 0.0
+    energy = 0.0
+    for j in range(n):
+        pen_lo = max(lower[j] + margin - q[j], 0.0)
+        pen_hi = max(q[j] - (upper[j] - margin), 0.0)
+        tau[j] += k[j] * (pen_lo - pen_hi)
+        if pen_lo > 0.0 or pen_hi > 0.0:
+            tau[j] -= d[j] * dq[j]
+        energy += 0.5 * k[j] * (pen_lo * pen_lo + pen_hi * pen_hi)
+    return True, energy
+
+
+@njit(cache=True, nogil=True)
+def add_velocity_limit(
+    dq: np.ndarray, v_max: np.ndarray, fraction: float, d: np.ndarray, tau: np.ndarray
+) -> bool:  # pragma: no cover - compiled
+    """Add the braking torque ``-d (|dq| - fraction v_max) sign(dq)`` of the joints faster than
+    ``fraction v_max`` to ``tau``; returns whether any joint is braked."""
+    active = False
+    for j in range(dq.shape[0]):
+        excess = abs(dq[j]) - fraction * v_max[j]
+        if excess > 0.0:
+            active = True
+            tau[j] -= d[j] * excess * (1.0 if dq[j] > 0.0 else -1.0)
+    return active
+
+
+@njit(cache=True, nogil=True)
+def saturate(
+    tau: np.ndarray, prev: np.ndarray, has_prev: bool, tau_max: np.ndarray, max_step: np.ndarray
+) -> tuple[bool, bool]:  # pragma: no cover - compiled
+    """Torque-rate (against ``prev``, when ``has_prev``) then torque saturation of ``tau`` in
+    place; returns (saturated, rate_limited)."""
+    n = tau.shape[0]
+    rate_limited = False
+    if has_prev:
+        for j in range(n):
+            if abs(tau[j] - prev[j]) > max_step[j]:
+                rate_limited = True
+        if rate_limited:
+            for j in range(n):
+                tau[j] = min(max(tau[j], prev[j] - max_step[j]), prev[j] + max_step[j])
+    saturated = False
+    for j in range(n):
+        if abs(tau[j]) > tau_max[j]:
+            saturated = True
+    if saturated:
+        for j in range(n):
+            tau[j] = min(max(tau[j], -tau_max[j]), tau_max[j])
+    return saturated, rate_limited
+
+
+@njit(cache=True, nogil=True)
 def impedance_tick(
     q: np.ndarray,
     dq: np.ndarray,
@@ -301,53 +374,18 @@ def impedance_tick(
             near = True
     if near or near_joint:
         if near_joint:
-            # joint-limit zone: a one-sided spring-damper inside the margin
-            margin = cf[C_MARGIN]
-            closest = np.inf
-            for j in range(n):
-                dist = min(q[j] - lim[L_LOWER, j], lim[L_UPPER, j] - q[j])
-                if dist < closest:
-                    closest = dist
-            if closest < margin:
+            active, e_jl = add_joint_limit(
+                q, dq, lim[L_LOWER], lim[L_UPPER], cf[C_MARGIN], lim[L_K_JL], lim[L_D_JL], new
+            )
+            if active:
                 status |= JOINT_LIMIT_ACTIVE
-                for j in range(n):
-                    pen_lo = max(lim[L_LOWER, j] + margin - q[j], 0.0)
-                    pen_hi = max(q[j] - (lim[L_UPPER, j] - margin), 0.0)
-                    k_jl = lim[L_K_JL, j]
-                    new[j] += k_jl * (pen_lo - pen_hi)
-                    if pen_lo > 0.0 or pen_hi > 0.0:
-                        new[j] -= lim[L_D_JL, j] * dq[j]
-                    e_jl += 0.5 * k_jl * (pen_lo * pen_lo + pen_hi * pen_hi)
-            # velocity braking above a fraction of the limit
-            fraction = cf[C_VL_FRACTION]
-            fastest = -np.inf
-            for j in range(n):
-                excess = abs(dq[j]) - fraction * lim[L_V_MAX, j]
-                if excess > fastest:
-                    fastest = excess
-            if fastest > 0.0:
+            if add_velocity_limit(dq, lim[L_V_MAX], cf[C_VL_FRACTION], lim[L_D_VL], new):
                 status |= VELOCITY_LIMIT_ACTIVE
-                for j in range(n):
-                    excess = abs(dq[j]) - fraction * lim[L_V_MAX, j]
-                    if excess > 0.0:
-                        new[j] -= lim[L_D_VL, j] * excess * (1.0 if dq[j] > 0.0 else -1.0)
-        # torque rate, then torque saturation
-        if has_prev:
-            for j in range(n):
-                if abs(new[j] - tau[j]) > lim[L_MAX_STEP, j]:
-                    status |= TORQUE_RATE_LIMITED
-            if status & TORQUE_RATE_LIMITED:
-                for j in range(n):
-                    ms = lim[L_MAX_STEP, j]
-                    new[j] = min(max(new[j], tau[j] - ms), tau[j] + ms)
-        for j in range(n):
-            t_max = lim[L_TAU_MAX, j]
-            if abs(new[j]) > t_max:
-                status |= SATURATED
-        if status & SATURATED:
-            for j in range(n):
-                t_max = lim[L_TAU_MAX, j]
-                new[j] = min(max(new[j], -t_max), t_max)
+        saturated, rate_limited = saturate(new, tau, has_prev, lim[L_TAU_MAX], lim[L_MAX_STEP])
+        if saturated:
+            status |= SATURATED
+        if rate_limited:
+            status |= TORQUE_RATE_LIMITED
     for j in range(n):
         tau[j] = new[j]
     st[S_HAS_PREV] = 1.0
@@ -490,3 +528,65 @@ def design(
             M12[i, 6 + j] = -D[i, j]
             M12[6 + i, 6 + j] = -D[i, j]
     return True
+
+
+# ----------------------------------------------------------------- stiffness commands
+@njit(cache=True, nogil=True)
+def clip_within_range(K: np.ndarray, ss: np.ndarray, floor: float, out: np.ndarray) -> bool:
+    """The fast path of :func:`teleimp_sim.slave.limits.clip_stiffness`: True (and ``out`` =
+    the command, symmetrized) when ``Kn = K / ss`` is symmetric to ``1e-9 max(1, |Kn|)`` and
+    ``floor I < Kn < (1 + tol) I`` (two Cholesky factorizations decide it); False when the
+    command needs the eigendecomposition (projection or clipping)."""
+    n = K.shape[0]
+    Kn = np.empty((n, n))
+    scale = 1.0
+    asym = 0.0
+    for i in range(n):
+        for j in range(n):
+            Kn[i, j] = K[i, j] / ss[i, j]
+    for i in range(n):
+        for j in range(n):
+            d = abs(Kn[i, j] - K[j, i] / ss[j, i])
+            if d > asym:
+                asym = d
+    if asym > 0.0:
+        Ks = np.empty((n, n))
+        for i in range(n):
+            for j in range(n):
+                Ks[i, j] = 0.5 * (Kn[i, j] + Kn[j, i])
+        Kn = Ks
+    for i in range(n):
+        for j in range(n):
+            if abs(Kn[i, j]) > scale:
+                scale = abs(Kn[i, j])
+    tol = 1e-9 * scale
+    if asym > tol:
+        return False
+    A = Kn.copy()
+    B = -Kn
+    for i in range(n):
+        A[i, i] -= floor
+        B[i, i] += 1.0 + tol
+    L = np.empty((n, n))
+    if not (cholesky(A, L) and cholesky(B, L)):
+        return False
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = Kn[i, j] * ss[i, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def transition_time(K_from: np.ndarray, K_to: np.ndarray, rate: np.ndarray) -> float:
+    """Shortest time [s] along the straight line ``K_from -> K_to`` under the rate limits: the
+    spectral norm of the symmetric part of ``(K_to - K_from) / rate`` (``rate`` the outer
+    product of the square roots of the translational and rotational rates)."""
+    n = K_from.shape[0]
+    S = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            S[i, j] = 0.5 * (
+                (K_to[i, j] - K_from[i, j]) / rate[i, j] + (K_to[j, i] - K_from[j, i]) / rate[j, i]
+            )
+    w = np.linalg.eigvalsh(S)
+    return max(-w[0], w[n - 1])

@@ -1,6 +1,6 @@
 """Limits of the slave's controller: stiffness range, stiffness rate, torque, torque rate, joints.
 
-Pure numpy functions of arrays, no simulation state.
+Functions of arrays, no simulation state (the hot parts compiled in :mod:`teleimp_sim.slave._law`).
 
 Stiffness range. A 6x6 stiffness (translation rows first) is clipped per eigen-direction in the
 metric of the robot's range: with ``S = diag(k_t^-1/2 I3, k_r^-1/2 I3)`` (``k_t`` = 5000 N/m,
@@ -20,14 +20,18 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from teleimp_sim.errors import ControllerError
+from teleimp_sim.slave._law import (
+    add_joint_limit,
+    add_velocity_limit,
+    clip_within_range,
+    saturate,
+    transition_time,
+)
 
-_dpotrf, _dsyev = lapack.dpotrf, lapack.dsyev
 _amax = np.maximum.reduce  # ndarray.max without its Python-level wrapper
 _any = np.logical_or.reduce
-_EYE6 = np.eye(6)
 
 FloatArray = NDArray[np.float64]
 
@@ -79,6 +83,11 @@ def clip_stiffness(
     if not (math.isfinite(np.vdot(K, K)) or np.isfinite(K).all()):
         raise ControllerError("stiffness contains NaN or infinity")
     ss = _metric(float(k_max_trans), float(k_max_rot))
+    out = np.empty((6, 6))
+    # fast path (the usual command): symmetric, above the floor and below the range, which two
+    # Cholesky factorizations decide without an eigendecomposition (compiled)
+    if clip_within_range(np.ascontiguousarray(K), ss, float(floor), out):
+        return StiffnessCommand(out, False, False)
     Kn = K / ss
     KnT = Kn.T
     if _any(Kn != KnT, None):  # (an exactly symmetric command is its own symmetric part)
@@ -86,16 +95,7 @@ def clip_stiffness(
         Kn = 0.5 * (Kn + KnT)
     else:
         asym = 0.0
-    scale = max(1.0, float(_amax(abs(Kn), None)))
-    tol = 1e-9 * scale
-    # fast path (the usual command): symmetric, above the floor and below the range, which two
-    # Cholesky factorizations decide without an eigendecomposition
-    if (
-        asym <= tol
-        and _dpotrf(Kn - floor * _EYE6)[1] == 0
-        and _dpotrf((1.0 + tol) * _EYE6 - Kn)[1] == 0
-    ):
-        return StiffnessCommand(Kn * ss, False, False)
+    tol = 1e-9 * max(1.0, float(_amax(abs(Kn), None)))
     w, V = np.linalg.eigh(Kn)
     projected = bool(asym > tol or w[0] < -tol)
     clipped = bool(w[-1] > 1.0 + tol)
@@ -119,11 +119,11 @@ def stiffness_transition_time(
         rate_trans: largest translational stiffness rate [N/(m s)].
         rate_rot: largest rotational stiffness rate [N m/(rad s)].
     """
-    dK = (np.asarray(K_to, dtype=float) - np.asarray(K_from, dtype=float)) / _metric(
-        float(rate_trans), float(rate_rot)
+    return transition_time(
+        np.ascontiguousarray(K_from, dtype=float),
+        np.ascontiguousarray(K_to, dtype=float),
+        _metric(float(rate_trans), float(rate_rot)),
     )
-    w = _dsyev(0.5 * (dK + dK.T), compute_v=0)[0]
-    return float(max(-w[0], w[-1]))
 
 
 def saturate_torque(
@@ -143,15 +143,16 @@ def saturate_torque(
     Returns:
         ``(torque, saturated, rate_limited)``.
     """
-    rate_ok = tau_prev is None or not np.count_nonzero(np.abs(tau - tau_prev) > max_step)
-    if rate_ok and not np.count_nonzero(np.abs(tau) > tau_max):
-        return tau, False, False
-    if not rate_ok:
-        tau = np.minimum(np.maximum(tau, tau_prev - max_step), tau_prev + max_step)
-    saturated = bool(np.count_nonzero(np.abs(tau) > tau_max))
-    if saturated:
-        tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
-    return tau, saturated, not rate_ok
+    out = np.array(tau, dtype=float)
+    prev = out if tau_prev is None else np.ascontiguousarray(tau_prev, dtype=float)
+    saturated, rate_limited = saturate(
+        out,
+        prev,
+        tau_prev is not None,
+        np.ascontiguousarray(tau_max, dtype=float),
+        np.ascontiguousarray(max_step, dtype=float),
+    )
+    return out, saturated, rate_limited
 
 
 def joint_limit_torque(
@@ -181,14 +182,13 @@ def joint_limit_torque(
     Returns:
         ``(torque [N m], active, spring energy [J])``.
     """
-    if np.minimum(q - lower, upper - q).min() >= margin:
-        return np.zeros(len(q)), False, 0.0
-    pen_lo = np.maximum(lower + margin - q, 0.0)
-    pen_hi = np.maximum(q - (upper - margin), 0.0)
-    inside = (pen_lo > 0) | (pen_hi > 0)
-    tau = stiffness * (pen_lo - pen_hi) - np.where(inside, damping * dq, 0.0)
-    energy = 0.5 * float(np.sum(stiffness * (pen_lo**2 + pen_hi**2)))
-    return tau, True, energy
+    c = np.ascontiguousarray
+    tau = np.zeros(len(q))
+    active, energy = add_joint_limit(
+        c(q, dtype=float), c(dq, dtype=float), c(lower, dtype=float), c(upper, dtype=float),
+        float(margin), c(stiffness, dtype=float), c(damping, dtype=float), tau,
+    )  # fmt: skip
+    return tau, active, energy
 
 
 def velocity_limit_torque(
@@ -205,7 +205,9 @@ def velocity_limit_torque(
     Returns:
         ``(torque [N m], active)``.
     """
-    excess = np.abs(dq) - fraction * v_max
-    if excess.max() <= 0.0:
-        return np.zeros(len(dq)), False
-    return -damping * np.maximum(excess, 0.0) * np.sign(dq), True
+    c = np.ascontiguousarray
+    tau = np.zeros(len(dq))
+    active = add_velocity_limit(
+        c(dq, dtype=float), c(v_max, dtype=float), float(fraction), c(damping, dtype=float), tau
+    )
+    return tau, active

@@ -1,0 +1,162 @@
+"""The compiled control law (teleimp_sim.slave._law) against plain numpy evaluations."""
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+import scipy.linalg
+
+from teleimp_sim.math.rotations import mat_to_quat, rot_x, rot_z
+from teleimp_sim.slave import (
+    CartesianImpedanceController,
+    ImpedanceConfig,
+    ImpedanceReference,
+    SlaveIndex,
+    _law,
+    build_slave_xml,
+)
+from teleimp_sim.slave.dynamics import SlaveDynamics
+from teleimp_sim.slave.limits import clip_stiffness, stiffness_transition_time
+
+XML = build_slave_xml()
+Q0 = np.deg2rad([20.0, 40.0, -10.0, -80.0, 15.0, 50.0, 10.0])
+
+
+def _random_rotation(rng: np.random.Generator, angle: float) -> np.ndarray:
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return pin.exp3(angle * axis)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-7, 0.3, 1.5, 3.0, np.pi - 1e-6])
+def test_log3_matches_pinocchio_at_every_angle(angle: float) -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        R = _random_rotation(rng, angle)
+        out = np.empty(3)
+        _law.log3(np.ascontiguousarray(R), out)
+        np.testing.assert_allclose(out, pin.log3(R), atol=1e-9, rtol=0)
+        assert np.linalg.norm(out) == pytest.approx(angle, abs=1e-9)
+
+
+def test_cholesky_and_solve_match_numpy() -> None:
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 6))
+    A = A @ A.T + 0.1 * np.eye(6)
+    L = np.empty((6, 6))
+    assert _law.cholesky(A, L)
+    np.testing.assert_allclose(L, np.linalg.cholesky(A), rtol=1e-12, atol=1e-12)
+    B = rng.normal(size=(6, 7))
+    X = np.empty((6, 7))
+    _law.cholesky_solve(L, B, X)
+    np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
+    assert not _law.cholesky(-A, L)  # not positive definite
+
+
+def test_design_matches_the_textbook_formulas() -> None:
+    """Lambda, N^T and D of one compiled design against numpy at the same posture."""
+    dyn = SlaveDynamics(XML)
+    dyn.update_kinematics(Q0, np.zeros(7), gravity=False)
+    Minv, J = dyn.inverse_inertia(Q0), np.array(dyn.J)
+    K = np.diag([1500.0, 800.0, 2500.0, 150.0, 90.0, 60.0])
+    K[0, 1] = K[1, 0] = 300.0
+    kn_qn = 10.0 * Q0
+    Lam, P, D = np.empty((6, 6)), np.empty((7, 7)), np.empty((6, 6))
+    G, M12 = np.zeros((7, 15)), np.zeros((12, 13))
+    assert _law.design(Minv, J, K, kn_qn, 0.7, 10.0, 2.0, 1e-8, Lam, P, G, M12, D)
+    Lam_ref = np.linalg.inv(J @ Minv @ J.T)
+    np.testing.assert_allclose(Lam, Lam_ref, rtol=1e-9, atol=1e-12)
+    Jsharp = Minv @ J.T @ Lam_ref
+    P_ref = np.eye(7) - J.T @ Jsharp.T
+    np.testing.assert_allclose(P, P_ref, atol=1e-9)
+    np.testing.assert_allclose(G[:, :7], -10.0 * P_ref, atol=1e-8)
+    np.testing.assert_allclose(G[:, 7:14], -2.0 * P_ref, atol=1e-9)
+    np.testing.assert_allclose(G[:, 14], P_ref @ kn_qn, atol=1e-8)
+    # D = Q^T diag(2 xi sqrt(k0)) Q from the generalized eigenproblem K v = k Lambda v
+    k0, V = scipy.linalg.eigh(K, Lam_ref)  # V^T Lambda V = I
+    Q = np.linalg.inv(V)
+    D_ref = Q.T @ np.diag(2 * 0.7 * np.sqrt(k0)) @ Q
+    np.testing.assert_allclose(D, D_ref, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(M12[:6, 6:12], -D, atol=0)
+    np.testing.assert_allclose(M12[6:, 6:12], -D, atol=0)
+
+
+def test_one_tick_equals_the_control_law_in_numpy() -> None:
+    """tau = J^T (K e - D J dq) + N^T (-K_n (q - q_n) - D_n dq) + c + g, no limits active."""
+    model_xml = XML
+    model = mujoco.MjModel.from_xml_string(model_xml)
+    idx = SlaveIndex.from_model(model)
+    cfg = ImpedanceConfig(tank=None)
+    ctrl = CartesianImpedanceController(idx, cfg, xml=model_xml)
+    dyn = SlaveDynamics(model_xml)
+    q = Q0 + 0.01
+    dq = np.linspace(-0.2, 0.3, 7)
+    dyn.update_kinematics(q, dq, gravity=True)
+    p, R, J = np.array(dyn.p), np.array(dyn.R), np.array(dyn.J)
+    K = np.diag([1200.0, 1000.0, 2000.0, 100.0, 80.0, 60.0])
+    p_d = p + np.array([0.01, -0.02, 0.005])
+    R_d = rot_z(0.05) @ rot_x(-0.03) @ R
+    ctrl.set_posture(Q0)
+    out = ctrl.compute(q, dq, ImpedanceReference(p_d, mat_to_quat(R_d), K))
+    assert out.damping_updated
+    e = np.concatenate([p_d - p, pin.log3(R_d @ R.T)])
+    np.testing.assert_allclose(out.error, e, atol=1e-12)
+    Minv = dyn.inverse_inertia(q)
+    Lam = np.linalg.inv(J @ Minv @ J.T)
+    k0, V = scipy.linalg.eigh(K, Lam)
+    Q = np.linalg.inv(V)
+    D = Q.T @ np.diag(2 * cfg.damping_ratio * np.sqrt(k0)) @ Q
+    P = np.eye(7) - J.T @ (Minv @ J.T @ Lam).T
+    tau0 = -cfg.nullspace_stiffness * (q - Q0) - cfg.nullspace_damping * dq
+    tau = J.T @ (K @ e - D @ (J @ dq)) + P @ tau0 + dyn.nle
+    np.testing.assert_allclose(out.tau, tau, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out.wrench, K @ e - D @ (J @ dq), rtol=1e-9, atol=1e-9)
+    assert not (out.torque_saturated or out.joint_limit_active or out.velocity_limit_active)
+
+
+def test_limits_in_the_tick_brake_and_saturate() -> None:
+    """Near a joint limit and too fast: the zone spring, the brake and saturation act."""
+    model = mujoco.MjModel.from_xml_string(XML)
+    idx = SlaveIndex.from_model(model)
+    ctrl = CartesianImpedanceController(idx, ImpedanceConfig(tank=None), xml=XML)
+    q = Q0.copy()
+    q[1] = idx.joint_range[1, 1] - 0.05  # inside the 10 deg zone of joint 2
+    dq = np.zeros(7)
+    dq[3] = 0.95 * idx.velocity_limit[3]  # above 90 % of joint 4's limit
+    dyn = SlaveDynamics(XML)
+    dyn.update_kinematics(q, dq)
+    K = np.diag([5000.0] * 3 + [300.0] * 3)
+    far = ImpedanceReference(np.array(dyn.p) + 0.5, mat_to_quat(np.array(dyn.R)), K)
+    out = ctrl.compute(q, dq, far)
+    assert out.joint_limit_active and out.velocity_limit_active and out.torque_saturated
+    assert np.all(np.abs(out.tau) <= idx.torque_limit + 1e-12)
+    pen = q[1] - (idx.joint_range[1, 1] - ctrl.config.joint_limit_margin)
+    k_jl = 0.5 * idx.torque_limit[1] / ctrl.config.joint_limit_margin
+    assert out.spring_energy == pytest.approx(
+        0.5 * out.error @ out.K @ out.error + 0.5 * k_jl * pen**2, rel=1e-9
+    )
+
+
+def test_fast_clip_and_transition_time_match_the_eigendecomposition() -> None:
+    rng = np.random.default_rng(3)
+    metric = np.outer(np.sqrt([5000.0] * 3 + [300.0] * 3), np.sqrt([5000.0] * 3 + [300.0] * 3))
+    for _ in range(50):
+        V = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+        w = rng.uniform(-0.2, 1.2, size=6)  # some commands inside the range, some not
+        K = (V * w) @ V.T * metric
+        cmd = clip_stiffness(K)
+        Kn = K / metric
+        wn = np.linalg.eigvalsh(0.5 * (Kn + Kn.T))
+        inside = wn.min() > 1e-6 and wn.max() < 1.0
+        out = np.empty((6, 6))
+        assert _law.clip_within_range(K, metric, 1e-6, out) == inside
+        if inside:
+            np.testing.assert_allclose(out, 0.5 * (K + K.T), rtol=1e-12, atol=1e-9)
+        # the clipped command is within the range in the metric
+        wc = np.linalg.eigvalsh(cmd.K / metric)
+        assert wc.min() >= 1e-6 - 1e-12 and wc.max() <= 1.0 + 1e-9
+        K2 = (V * rng.uniform(0.1, 0.9, size=6)) @ V.T * metric
+        rate = np.outer(np.sqrt([1e5] * 3 + [6e3] * 3), np.sqrt([1e5] * 3 + [6e3] * 3))
+        dK = (K2 - cmd.K) / rate
+        expect = np.abs(np.linalg.eigvalsh(0.5 * (dK + dK.T))).max()
+        assert stiffness_transition_time(cmd.K, K2, 1e5, 6e3) == pytest.approx(expect, rel=1e-12)
