@@ -6,6 +6,7 @@ import pinocchio as pin
 import pytest
 import scipy.linalg
 
+from teleimp_sim.errors import ControllerError
 from teleimp_sim.math.rotations import mat_to_quat, rot_x, rot_z
 from teleimp_sim.slave import (
     CartesianImpedanceController,
@@ -15,7 +16,7 @@ from teleimp_sim.slave import (
     _law,
     build_slave_xml,
 )
-from teleimp_sim.slave.dynamics import SlaveDynamics
+from teleimp_sim.slave.dynamics import MujocoSlaveState, SlaveDynamics
 from teleimp_sim.slave.limits import clip_stiffness, stiffness_transition_time
 
 XML = build_slave_xml()
@@ -63,7 +64,20 @@ def test_design_matches_the_textbook_formulas() -> None:
     kn_qn = 10.0 * Q0
     Lam, P, D = np.empty((6, 6)), np.empty((7, 7)), np.empty((6, 6))
     G, M12 = np.zeros((7, 15)), np.zeros((12, 13))
-    assert _law.design(Minv, J, K, kn_qn, 0.7, 10.0, 2.0, 1e-8, Lam, P, G, M12, D)
+    Ks, lim = np.zeros((4, 6, 6)), np.zeros((_law.N_LIM, 7))
+    Ks[_law.K_NOW] = K
+    ref_vec = np.zeros(15)
+    ref_vec[3:9] = [0.1, 0.0, -0.2, 0.0, 0.3, 0.0]  # v_d
+    ref_vec[9:15] = [1.0, 2.0, 3.0, 0.0, 0.0, 0.5]  # F_ff
+    st = np.zeros(_law.N_STATE)
+    gains = np.array([0.7, 10.0, 2.0, 1e-8, 0.02])
+    assert _law.design(Minv, J, Q0, kn_qn, gains, Lam, P, G, M12, D, Ks, lim, ref_vec, st)
+    np.testing.assert_array_equal(lim[_law.L_Q_AT_D], Q0)
+    np.testing.assert_array_equal(Ks[_law.K_AT_D], K)
+    assert st[_law.S_HAS_DESIGN] == 1.0
+    assert st[_law.S_KTOL2] == pytest.approx(0.02**2 * np.sum(K * K), rel=1e-12)
+    np.testing.assert_allclose(M12[:6, 12], D @ ref_vec[3:9] + ref_vec[9:15], atol=1e-9)
+    np.testing.assert_allclose(M12[6:, 12], D @ ref_vec[3:9], atol=1e-9)
     Lam_ref = np.linalg.inv(J @ Minv @ J.T)
     np.testing.assert_allclose(Lam, Lam_ref, rtol=1e-9, atol=1e-12)
     Jsharp = Minv @ J.T @ Lam_ref
@@ -160,3 +174,31 @@ def test_fast_clip_and_transition_time_match_the_eigendecomposition() -> None:
         dK = (K2 - cmd.K) / rate
         expect = np.abs(np.linalg.eigvalsh(0.5 * (dK + dK.T))).max()
         assert stiffness_transition_time(cmd.K, K2, 1e5, 6e3) == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize("bad", ["position", "quat", "K"])
+def test_an_unchecked_reference_with_nan_is_refused_by_the_controller(bad: str) -> None:
+    model = mujoco.MjModel.from_xml_string(XML)
+    ctrl = CartesianImpedanceController(SlaveIndex.from_model(model), xml=XML)
+    arrays = {
+        "position": np.array([0.5, 0.0, 0.4]),
+        "quat": np.array([1.0, 0.0, 0.0, 0.0]),
+        "K": np.diag([1000.0] * 3 + [100.0] * 3),
+    }
+    arrays[bad] = arrays[bad].copy()
+    arrays[bad].flat[0] = np.nan
+    ref = ImpedanceReference.unchecked(arrays["position"], arrays["quat"], arrays["K"])
+    with pytest.raises(ControllerError, match="not finite"):
+        ctrl.compute(Q0, np.zeros(7), ref)
+
+
+def test_mujoco_inverse_inertia_equals_pinocchio() -> None:
+    model = mujoco.MjModel.from_xml_string(XML)
+    data = mujoco.MjData(model)
+    idx = SlaveIndex.from_model(model)
+    idx.write_state(data, Q0)
+    mujoco.mj_forward(model, data)
+    st = MujocoSlaveState(model, data, idx)
+    np.testing.assert_allclose(
+        st.inverse_inertia(), SlaveDynamics(XML).inverse_inertia(Q0), rtol=1e-8, atol=1e-10
+    )

@@ -473,28 +473,25 @@ def damping_design(
 
 
 @njit(cache=True, nogil=True)
-def design(
+def design_dynamics(
     Minv: np.ndarray,
     J: np.ndarray,
-    K: np.ndarray,
     kn_qn: np.ndarray,
-    xi: float,
     k_null: float,
     d_null: float,
     eps: float,
     Lam: np.ndarray,
     P: np.ndarray,
     G: np.ndarray,
-    M12: np.ndarray,
-    D: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
-    """The redesign at one posture: ``Lambda = (J M^-1 J^T)^-1`` (regularized by ``eps`` times
-    its inverse's trace at a singular posture), the nullspace projector
-    ``N^T = I - J^T J#^T`` with ``J# = M^-1 J^T Lambda``, the nullspace gains ``G`` and the
-    damping D of (K, Lambda) written into M12; False if Lambda is not positive definite."""
+    """``Lambda = (J M^-1 J^T)^-1`` (regularized by ``eps`` times its inverse's trace at a
+    singular posture), the nullspace projector ``N^T = I - J^T J#^T`` with
+    ``J# = M^-1 J^T Lambda``, and the nullspace gains ``G`` (``tau_null = G [q; dq; 1]`` with
+    ``tau_0 = -k_null q + kn_qn - d_null dq``); False if Lambda^-1 is not positive definite."""
     n = J.shape[1]
-    JMinv = np.ascontiguousarray(J) @ np.ascontiguousarray(Minv)
-    Lam_inv = JMinv @ np.ascontiguousarray(J).T
+    Jc = np.ascontiguousarray(J)
+    JMinv = Jc @ np.ascontiguousarray(Minv)
+    Lam_inv = JMinv @ Jc.T
     L = np.zeros((6, 6))
     if not cholesky(Lam_inv, L):  # singular posture: regularize
         tr = 0.0
@@ -507,7 +504,7 @@ def design(
     JsharpT = np.empty((6, n))
     cholesky_solve(L, JMinv, JsharpT)
     cholesky_solve(L, np.eye(6), Lam)
-    Pm = np.eye(n) - np.ascontiguousarray(J).T @ JsharpT
+    Pm = np.eye(n) - Jc.T @ JsharpT
     P[:, :] = Pm
     for i in range(n):
         acc = 0.0
@@ -516,17 +513,55 @@ def design(
             G[i, n + j] = -d_null * Pm[i, j]
             acc += Pm[i, j] * kn_qn[j]
         G[i, 2 * n] = acc
+    return True
+
+
+@njit(cache=True, nogil=True)
+def design(
+    Minv: np.ndarray,
+    J: np.ndarray,
+    q: np.ndarray,
+    kn_qn: np.ndarray,
+    gains: np.ndarray,
+    Lam: np.ndarray,
+    P: np.ndarray,
+    G: np.ndarray,
+    M12: np.ndarray,
+    D: np.ndarray,
+    Ks: np.ndarray,
+    lim: np.ndarray,
+    ref_vec: np.ndarray,
+    st: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """The whole redesign at posture q with the applied K: :func:`design_dynamics`, the damping
+    D of (K, Lambda) (:func:`damping_design`) written into M12 with its constant column, and
+    the design's posture, K and K tolerance recorded. ``gains`` = (damping ratio, nullspace
+    stiffness, nullspace damping, singular regularization, relative K tolerance). False if
+    Lambda is not positive definite."""
+    if not design_dynamics(Minv, J, kn_qn, gains[1], gains[2], gains[3], Lam, P, G):
+        return False
     LL = np.zeros((6, 6))
     if not cholesky(Lam, LL):
         return False
+    K = Ks[K_AT_D]
+    K[:, :] = Ks[K_NOW]
     Q = np.empty((6, 6))
     k0 = np.empty(6)
     modes = np.empty((6, 6))
-    damping_design(K, LL, xi, D, Q, k0, modes)
+    damping_design(K, LL, gains[0], D, Q, k0, modes)
     for i in range(6):
         for j in range(6):
             M12[i, 6 + j] = -D[i, j]
             M12[6 + i, 6 + j] = -D[i, j]
+    set_constants(M12, D, ref_vec[3:9], ref_vec[9:15], st[S_VD_ZERO] != 0.0)
+    for j in range(q.shape[0]):
+        lim[L_Q_AT_D, j] = q[j]
+    acc = 0.0
+    for i in range(6):
+        for j in range(6):
+            acc += K[i, j] * K[i, j]
+    st[S_KTOL2] = gains[4] * gains[4] * max(acc, 1e-24)
+    st[S_HAS_DESIGN] = 1.0
     return True
 
 
@@ -590,3 +625,111 @@ def transition_time(K_from: np.ndarray, K_to: np.ndarray, rate: np.ndarray) -> f
             )
     w = np.linalg.eigvalsh(S)
     return max(-w[0], w[n - 1])
+
+
+# ------------------------------------------------------------------- references
+REF_OK = 0
+REF_NEEDS_CLIP = 1  # the command is outside the range or not SPD: clip in Python, call again
+REF_NOT_FINITE = 2  # position, orientation or K not finite, or the quaternion not unit
+
+
+@njit(cache=True, nogil=True)
+def set_constants(
+    M12: np.ndarray, D: np.ndarray, v_d: np.ndarray, wrench: np.ndarray, vd_zero: bool
+) -> None:  # pragma: no cover - compiled
+    """The constant column of M12: ``D v_d + F_ff`` (wrench rows) and ``D v_d`` (damper rows)."""
+    for i in range(6):
+        acc = 0.0
+        if not vd_zero:
+            for j in range(6):
+                acc += D[i, j] * v_d[j]
+        M12[i, 12] = acc + wrench[i]
+        M12[6 + i, 12] = acc
+
+
+@njit(cache=True, nogil=True)
+def new_reference(
+    K_cmd: np.ndarray,
+    clipped_already: bool,
+    ss: np.ndarray,
+    floor: float,
+    rate: np.ndarray,
+    quat: np.ndarray,
+    position: np.ndarray,
+    velocity: np.ndarray,
+    wrench: np.ndarray,
+    Ks: np.ndarray,
+    M12: np.ndarray,
+    D: np.ndarray,
+    R_d: np.ndarray,
+    ref_vec: np.ndarray,
+    st: np.ndarray,
+    cf: np.ndarray,
+    has_K: bool,
+) -> int:  # pragma: no cover - compiled
+    """Take a new reference: the target pose and twist, the stiffness command (within the range
+    unless it needs clipping: ``REF_NEEDS_CLIP``), the rate-limited line from the current K and
+    the constant column of M12. ``ref_vec`` receives ``[p_d (3); v_d (6); F_ff (6)]``."""
+    acc = 0.0
+    for i in range(3):
+        acc += position[i] * position[i]
+    for i in range(6):
+        acc += velocity[i] * velocity[i] + wrench[i] * wrench[i]
+    for i in range(6):
+        for j in range(6):
+            acc += K_cmd[i, j] * K_cmd[i, j]
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    nq = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(acc) and 0.5 < nq < 2.0):
+        return REF_NOT_FINITE
+    Kc = np.empty((6, 6))
+    if clipped_already:
+        Kc[:, :] = K_cmd
+    elif not clip_within_range(K_cmd, ss, floor, Kc):
+        return REF_NEEDS_CLIP
+    # R_d from the unit quaternion (w, x, y, z), as mju_quat2Mat
+    w, x, y, z = w / nq, x / nq, y / nq, z / nq
+    R_d[0, 0] = w * w + x * x - y * y - z * z
+    R_d[0, 1] = 2.0 * (x * y - w * z)
+    R_d[0, 2] = 2.0 * (x * z + w * y)
+    R_d[1, 0] = 2.0 * (x * y + w * z)
+    R_d[1, 1] = w * w - x * x + y * y - z * z
+    R_d[1, 2] = 2.0 * (y * z - w * x)
+    R_d[2, 0] = 2.0 * (x * z - w * y)
+    R_d[2, 1] = 2.0 * (y * z + w * x)
+    R_d[2, 2] = w * w - x * x - y * y + z * z
+    vd_zero = True
+    for i in range(3):
+        ref_vec[i] = position[i]
+    for i in range(6):
+        ref_vec[3 + i] = velocity[i]
+        ref_vec[9 + i] = wrench[i]
+        if velocity[i] != 0.0:
+            vd_zero = False
+    st[S_VD_ZERO] = 1.0 if vd_zero else 0.0
+    K = Ks[K_NOW]
+    K0 = Ks[K_START]
+    dK = Ks[K_DELTA]
+    if not has_K:  # the first command applies at once
+        K[:, :] = Kc
+        K0[:, :] = Kc
+        dK[:, :] = 0.0
+        st[S_SIGMA] = 1.0
+        for i in range(6):
+            for j in range(6):
+                M12[i, j] = Kc[i, j]
+    else:
+        duration = transition_time(K, Kc, rate)
+        K0[:, :] = K
+        if duration > 0.0:  # a straight line from the current K, at the rate limit
+            for i in range(6):
+                for j in range(6):
+                    dK[i, j] = Kc[i, j] - K[i, j]
+            st[S_SIGMA] = 0.0
+            dt = cf[C_DT]
+            st[S_DSIGMA] = 1.0 if duration <= dt else dt / duration
+        else:  # already there: stop any transition towards an older command
+            dK[:, :] = 0.0
+            st[S_SIGMA] = 1.0
+    set_constants(M12, D, ref_vec[3:9], ref_vec[9:15], vd_zero)
+    return REF_OK

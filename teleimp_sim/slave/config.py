@@ -180,3 +180,19 @@ class ImpedanceReference:
         object.__setattr__(self, "velocity", _vector("velocity", self.velocity, 6))
         if self.q_null is not None:
             object.__setattr__(self, "q_null", _vector("q_null", self.q_null, N_JOINTS))
+
+    @classmethod
+    def unchecked(cls, position: FloatArray, quat: FloatArray, K: FloatArray) -> ImpedanceReference:
+        """A pose-and-stiffness reference (zero wrench and twist) without the constructor's
+        copies and checks, for a caller whose arrays are already float64 of shapes (3,), (4,)
+        and (6, 6), never modified afterwards, and the quaternion unit (the closed loop's
+        mapping output, 200 times a second). The controller still refuses a non-finite
+        value or a non-unit quaternion (:class:`~teleimp_sim.errors.ControllerError`)."""
+        ref = object.__new__(cls)
+        object.__setattr__(ref, "position", position)
+        object.__setattr__(ref, "quat", quat)
+        object.__setattr__(ref, "K", K)
+        object.__setattr__(ref, "wrench", ZERO6)
+        object.__setattr__(ref, "velocity", ZERO6)
+        object.__setattr__(ref, "q_null", None)
+        return ref

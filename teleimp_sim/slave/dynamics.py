@@ -191,6 +191,12 @@ class MujocoSlaveState:
         self._jcom = np.zeros((3, model.nv))
         self._Jcom = self._jcom[:, sl_v]
         self.g = np.zeros(N_JOINTS)
+        # unit rows selecting the slave's dofs, and M^-1 of those rows (mj_solveM)
+        self._unit = np.zeros((N_JOINTS, model.nv))
+        self._unit[np.arange(N_JOINTS), np.arange(sl_v.start, sl_v.stop)] = 1.0
+        self._minv_rows = np.zeros((N_JOINTS, model.nv))
+        self._minv = np.zeros((N_JOINTS, N_JOINTS))
+        self._sl_v = sl_v
         if self._aligned:
             self.J, self.p, self.R = self._J_world, self._p_world, self._R_world
         else:
@@ -211,3 +217,15 @@ class MujocoSlaveState:
             np.dot(R_bw, Jw[3:], out=self.J[3:])
             np.dot(R_bw, self._p_world - self._p_wb, out=self.p)
             np.dot(R_bw, self._R_world, out=self.R)
+
+    def inverse_inertia(self) -> FloatArray:
+        """The slave's inverse joint-space inertia [1/(kg m^2)] of the current forward pass.
+
+        From MuJoCo's factorized mass matrix (one ``mj_solveM``; armature and anything a task
+        adds to the tool included). The slave is its own kinematic tree, so its block of
+        ``M^-1`` is the inverse of its block of ``M``. Returns this object's buffer,
+        overwritten at the next call.
+        """
+        mujoco.mj_solveM(self.model, self.data, self._minv_rows, self._unit)
+        self._minv[:] = self._minv_rows[:, self._sl_v]
+        return self._minv

@@ -54,11 +54,11 @@ from numpy.typing import NDArray
 
 from teleimp_sim.errors import ControllerError
 from teleimp_sim.slave import _law
-from teleimp_sim.slave._law import design, impedance_tick
-from teleimp_sim.slave.config import ZERO6, ImpedanceConfig, ImpedanceReference
+from teleimp_sim.slave._law import design, impedance_tick, new_reference
+from teleimp_sim.slave.config import ImpedanceConfig, ImpedanceReference
 from teleimp_sim.slave.dynamics import MujocoSlaveState, SlaveDynamics
 from teleimp_sim.slave.index import SlaveIndex
-from teleimp_sim.slave.limits import clip_stiffness, stiffness_transition_time
+from teleimp_sim.slave.limits import CLIP_FLOOR, clip_stiffness, stiffness_metric
 from teleimp_sim.slave.model import N_JOINTS
 
 FloatArray = NDArray[np.float64]
@@ -191,8 +191,19 @@ class CartesianImpedanceController:
         # K, the start and direction of the rate-limited line, the K of the last design
         self._Ks = np.zeros((4, 6, 6))
         self._K_view = self._Ks[_law.K_NOW]
-        self._p_d = np.zeros(3)
-        self._v_d = np.zeros(6)
+        self._ref_vec = np.zeros(15)  # [p_d; v_d; F_ff] of the current reference
+        self._p_d, self._v_d = self._ref_vec[:3], self._ref_vec[3:9]
+        self._gains = np.array(
+            [
+                cfg.damping_ratio,
+                cfg.nullspace_stiffness,
+                cfg.nullspace_damping,
+                _SINGULAR_EPS,
+                cfg.damping_update_tol,
+            ]
+        )
+        self._ss = stiffness_metric(cfg.max_translational_stiffness, cfg.max_rotational_stiffness)
+        self._rate = stiffness_metric(cfg.stiffness_rate_trans, cfg.stiffness_rate_rot)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -256,79 +267,44 @@ class CartesianImpedanceController:
         self._G[:, -1] = self._P.dot(self._kn_qn)
 
     # -------------------------------------------------------------- reference
-    def _set_K(self, K: FloatArray) -> None:
-        self._K_view[:] = K
-        self._M12[:6, :6] = K
-        self._has_K = True
-
-    def _set_constants(self) -> None:
-        """The constant column of M12: D v_d + F_ff and D v_d."""
-        ref = self._ref
-        if ref is None:
-            return
-        if self._st[_law.S_VD_ZERO]:
-            self._M12[:6, 12] = ref.wrench
-            self._M12[6:, 12] = 0.0
-        else:
-            Dvd = self._D.dot(ref.velocity)
-            self._M12[:6, 12] = Dvd + ref.wrench
-            self._M12[6:, 12] = Dvd
-
     def _new_reference(self, ref: ImpedanceReference) -> None:
-        cfg = self.config
-        cmd = clip_stiffness(ref.K, cfg.max_translational_stiffness, cfg.max_rotational_stiffness)
-        self._cmd_flags = (cmd.projected, cmd.clipped)
-        R_d = np.empty(9)
-        mujoco.mju_quat2Mat(R_d, ref.quat)  # (w, x, y, z) order, unit (the reference's)
-        self._R_d = R_d.reshape(3, 3)
-        self._p_d[:] = ref.position
+        """Take ``ref`` (compiled: :func:`_law.new_reference`; Python only to clip a command
+        outside the range, with its eigendecomposition)."""
         if ref.q_null is not None:
             self.set_posture(ref.q_null)
-        v = ref.velocity
-        vd_zero = v is ZERO6 or not v.any()
-        self._v_d[:] = v
-        st, Ks = self._st, self._Ks
-        st[_law.S_VD_ZERO] = vd_zero
-        if not self._has_K:  # the first command applies at once
-            self._set_K(cmd.K)
-            Ks[_law.K_START] = cmd.K
-            Ks[_law.K_DELTA] = 0.0
-            st[_law.S_SIGMA] = 1.0
-        else:
-            K = self._K_view
-            duration = stiffness_transition_time(
-                K, cmd.K, cfg.stiffness_rate_trans, cfg.stiffness_rate_rot
+        args = (
+            self._ss, CLIP_FLOOR, self._rate, ref.quat, ref.position, ref.velocity, ref.wrench,
+            self._Ks, self._M12, self._D, self._R_d, self._ref_vec, self._st, self._cf,
+            self._has_K,
+        )  # fmt: skip
+        code = new_reference(ref.K, False, *args)
+        if code == _law.REF_NEEDS_CLIP:
+            cfg = self.config
+            cmd = clip_stiffness(
+                ref.K, cfg.max_translational_stiffness, cfg.max_rotational_stiffness, CLIP_FLOOR
             )
-            Ks[_law.K_START] = K
-            if duration > 0.0:  # a straight line from the current K, at the rate limit
-                np.subtract(cmd.K, K, out=Ks[_law.K_DELTA])
-                st[_law.S_SIGMA] = 0.0
-                st[_law.S_DSIGMA] = 1.0 if duration <= self.dt else self.dt / duration
-            else:  # already there: stop any transition towards an older command
-                Ks[_law.K_DELTA] = 0.0
-                st[_law.S_SIGMA] = 1.0
+            self._cmd_flags = (cmd.projected, cmd.clipped)
+            code = new_reference(cmd.K, True, *args)
+        else:
+            self._cmd_flags = (False, False)
+        if code == _law.REF_NOT_FINITE:
+            raise ControllerError(
+                "reference position, orientation, twist, wrench or K is not finite (or the "
+                "quaternion is not unit)"
+            )
+        self._has_K = True
         self._ref = ref
-        self._set_constants()
 
     # ---------------------------------------------------------------- designs
-    def _redesign(self, q: FloatArray, J: FloatArray) -> None:
+    def _redesign(self, q: FloatArray, J: FloatArray, Minv: FloatArray) -> None:
         """Lambda, the dynamically consistent inverse, the nullspace projector and the damping
         at posture q with the K of the last tick (compiled: :func:`_law.design`)."""
-        cfg = self.config
-        K = self._Ks[_law.K_AT_D]
-        K[:] = self._K_view
         ok = design(
-            self.dynamics.inverse_inertia(q), J, K, self._kn_qn, cfg.damping_ratio,
-            cfg.nullspace_stiffness, cfg.nullspace_damping, _SINGULAR_EPS,
-            self._Lam, self._P, self._G, self._M12, self._D,
+            Minv, J, q, self._kn_qn, self._gains, self._Lam, self._P, self._G, self._M12,
+            self._D, self._Ks, self._lim, self._ref_vec, self._st,
         )  # fmt: skip
         if not ok:
             raise ControllerError("the Cartesian inertia Lambda is not positive definite")
-        self._lim[_law.L_Q_AT_D] = q
-        self._set_constants()
-        st = self._st
-        st[_law.S_KTOL2] = cfg.damping_update_tol**2 * max(float(_vdot(K, K)), 1e-24)
-        st[_law.S_HAS_DESIGN] = 1.0
 
     # ------------------------------------------------------------- evaluation
     def __call__(self, data: mujoco.MjData, ref: ImpedanceReference) -> ImpedanceOutput:
@@ -347,7 +323,7 @@ class CartesianImpedanceController:
         dq = np.ascontiguousarray(dq, dtype=float)
         dyn.update_kinematics(q, dq, gravity=self._gravity)
         g = dyn.g if self._gravity else _ZERO7
-        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref)
+        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref, None)
         return self.output()
 
     def torque(self, state: MujocoSlaveState, ref: ImpedanceReference) -> FloatArray:
@@ -360,7 +336,9 @@ class CartesianImpedanceController:
         copy it to keep it.
         """
         state.update(self._gravity)
-        return self._tick(state.q, state.dq, state.p, state.R, state.J, state.nle, state.g, ref)
+        return self._tick(
+            state.q, state.dq, state.p, state.R, state.J, state.nle, state.g, ref, state
+        )
 
     def output(self) -> ImpedanceOutput:
         """The full output of the last evaluation (copies).
@@ -407,11 +385,13 @@ class CartesianImpedanceController:
         nle: FloatArray,
         g: FloatArray,
         ref: ImpedanceReference,
+        state: MujocoSlaveState | None,
     ) -> FloatArray:
         """The control law of one tick (see the module docstring); returns the torque.
 
         The law itself is compiled (:func:`teleimp_sim.slave._law.impedance_tick`); here are
-        a new reference and the redesign when the law asks for one.
+        a new reference and the redesign when the law asks for one (with the inverse inertia
+        of MuJoCo's forward pass when ``state`` is given, else pinocchio's).
         """
         if ref is not self._ref:
             self._new_reference(ref)
@@ -425,7 +405,10 @@ class CartesianImpedanceController:
         damping_updated = status == _law.NEEDS_DESIGN
         if damping_updated:
             # redesign at this posture with the K of the last tick, then the law again
-            self._redesign(q, J)
+            Minv = (
+                state.inverse_inertia() if state is not None else self.dynamics.inverse_inertia(q)
+            )
+            self._redesign(q, J, Minv)
             status = impedance_tick(q, dq, p, R, J, nle, g, *args, False)
         self._last = (p, R, status, damping_updated)
 

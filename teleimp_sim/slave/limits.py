@@ -38,6 +38,7 @@ FloatArray = NDArray[np.float64]
 # KUKA Sunrise Cartesian impedance range (FACTS.md).
 MAX_TRANSLATIONAL_STIFFNESS = 5000.0  # N/m
 MAX_ROTATIONAL_STIFFNESS = 300.0  # N m/rad
+CLIP_FLOOR = 1e-6  # smallest eigenvalue kept by clip_stiffness, relative to the range [-]
 
 
 class StiffnessCommand(NamedTuple):
@@ -55,7 +56,7 @@ class StiffnessCommand(NamedTuple):
 
 
 @lru_cache(maxsize=16)
-def _metric(trans: float, rot: float) -> FloatArray:
+def stiffness_metric(trans: float, rot: float) -> FloatArray:
     """outer(s, s) with s = (sqrt(trans) I3, sqrt(rot) I3): the range (or rate) metric."""
     s = np.repeat(np.sqrt([trans, rot]), 3)
     out = np.outer(s, s)
@@ -67,7 +68,7 @@ def clip_stiffness(
     K: ArrayLike,
     k_max_trans: float = MAX_TRANSLATIONAL_STIFFNESS,
     k_max_rot: float = MAX_ROTATIONAL_STIFFNESS,
-    floor: float = 1e-6,
+    floor: float = CLIP_FLOOR,
 ) -> StiffnessCommand:
     """Clip a 6x6 stiffness per eigen-direction to the robot's range, projecting it to SPD.
 
@@ -82,7 +83,7 @@ def clip_stiffness(
         raise ControllerError(f"stiffness must be 6x6, got shape {K.shape}")
     if not (math.isfinite(np.vdot(K, K)) or np.isfinite(K).all()):
         raise ControllerError("stiffness contains NaN or infinity")
-    ss = _metric(float(k_max_trans), float(k_max_rot))
+    ss = stiffness_metric(float(k_max_trans), float(k_max_rot))
     out = np.empty((6, 6))
     # fast path (the usual command): symmetric, above the floor and below the range, which two
     # Cholesky factorizations decide without an eigendecomposition (compiled)
@@ -122,7 +123,7 @@ def stiffness_transition_time(
     return transition_time(
         np.ascontiguousarray(K_from, dtype=float),
         np.ascontiguousarray(K_to, dtype=float),
-        _metric(float(rate_trans), float(rate_rot)),
+        stiffness_metric(float(rate_trans), float(rate_rot)),
     )
 
 

@@ -343,7 +343,9 @@ class TeleimpedanceLoop:
         received = self.channel.receive(t)
         if received is not None and received is not self._applied:
             self._applied = received
-            self._imp_ref = ImpedanceReference(
+            # the mapping's arrays: fresh, float64, unit quaternion (the controller still
+            # refuses non-finite values)
+            self._imp_ref = ImpedanceReference.unchecked(
                 received.p_s_tool, received.quat_s_tool, received.K_s
             )
         ctrl, state, ref = self.controller, self._slave_state, self._imp_ref
