@@ -23,7 +23,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from teleimp_sim.errors import EstimatorInputError, MarkerError
+from teleimp_sim.estimation import _compiled as _c
 from teleimp_sim.estimation.arm_triangle import (
+    _CLUSTER,
+    _WINDOW_LO,
     LENGTH_TOL,
     SINGULAR_ANGLE,
     joint_angles_from_marker_array,
@@ -39,6 +42,10 @@ BoolArray = NDArray[np.bool_]
 
 _CHUNK = 2048  # estimates per chunk in estimate_batch
 _all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+_empty = np.empty
+_new = object.__new__
+_estimate_frame = _c.estimate_frame
+_EMG_INVALID = 2 * _c.NEEDS_MODEL  # the status bit push_markers adds for emg_invalid
 
 
 class EstimateFlags(NamedTuple):
@@ -57,6 +64,22 @@ class EstimateFlags(NamedTuple):
     projected: bool | BoolArray
     rejected: bool | BoolArray
     emg_invalid: bool | BoolArray
+
+
+# the flags of each status of the compiled update (HELD, SINGULAR, PROJECTED, REJECTED bits
+# of teleimp_sim.estimation._compiled, emg_invalid above them): one shared immutable tuple each
+_FLAGS = [
+    EstimateFlags(
+        bool(i & _c.HELD),
+        bool(i & _c.SINGULAR),
+        bool(i & _c.PROJECTED),
+        bool(i & _c.REJECTED),
+        bool(i & _EMG_INVALID),
+    )
+    if not i & _c.NEEDS_MODEL
+    else None
+    for i in range(2 * _EMG_INVALID)
+]
 
 
 @dataclass(frozen=True)
@@ -120,24 +143,92 @@ class StiffnessEstimator:
         length_tol: float = LENGTH_TOL,
         singular_angle: float = SINGULAR_ANGLE,
     ):
-        if not isinstance(model, StiffnessModel):
-            raise TypeError(f"model must be a StiffnessModel, got {type(model).__name__}")
-        self.model = model
+        self._model = self._check_model(model)
         self.emg_timeout = float(emg_timeout)
-        self.f0 = None if f0 is None else np.asarray(f0, dtype=float)
-        self.length_tol = float(length_tol)
+        self._f0 = None if f0 is None else np.asarray(f0, dtype=float)
+        self._length_tol = float(length_tol)
         self.singular_angle = float(singular_angle)
         self._x1 = float(np.sin(self.singular_angle))
         q0 = Q_FIG1 if q_init is None else np.asarray(q_init, dtype=float)
         if q0.shape != (7,) or not np.all(np.isfinite(q0)):
             raise EstimatorInputError(f"q_init must be 7 finite angles [rad], got {q0!r}")
         self._q_init = q0.copy()
+        # the compiled update's state and constants (slots named in _compiled), its workspace
+        self._st = np.zeros(_c.N_ST)
+        self._wk = np.zeros((_c.N_WK, 7, 7))
+        self._pack()
         self.reset()
+
+    @staticmethod
+    def _check_model(model: StiffnessModel) -> StiffnessModel:
+        if not isinstance(model, StiffnessModel):
+            raise TypeError(f"model must be a StiffnessModel, got {type(model).__name__}")
+        return model
+
+    @property
+    def model(self) -> StiffnessModel:
+        """The calibrated stiffness model."""
+        return self._model
+
+    @model.setter
+    def model(self, value: StiffnessModel) -> None:
+        self._model = self._check_model(value)
+        self._pack()
+
+    @property
+    def f0(self) -> FloatArray | None:
+        """Constant external wrench on the hand in {b}, (3,) [N] or (6,) [N, N m], or None."""
+        return self._f0
+
+    @f0.setter
+    def f0(self, value: ArrayLike | None) -> None:
+        self._f0 = None if value is None else np.asarray(value, dtype=float)
+        self._pack()
+
+    @property
+    def length_tol(self) -> float:
+        """Segment-length error that rejects a marker frame [m]."""
+        return self._length_tol
+
+    @length_tol.setter
+    def length_tol(self, value: float) -> None:
+        self._length_tol = float(value)
+        self._pack()
+
+    def _pack(self) -> None:
+        """Write the constants of the compiled update into its vector (slots of _compiled)."""
+        st, model = self._st, self._model
+        kin = model.kinematics
+        st[_c.C_LENGTHS : _c.C_LENGTHS + 3] = kin.lengths
+        st[_c.C_CLUSTER : _c.C_CLUSTER + 15] = _CLUSTER
+        st[_c.C_WINDOW : _c.C_WINDOW + 7] = _WINDOW_LO
+        st[_c.C_X1] = self._x1
+        st[_c.C_LENGTH_TOL] = self._length_tol
+        st[_c.C_MASS : _c.C_MASS + 7] = kin.link_masses
+        st[_c.C_COM : _c.C_COM + 21] = kin._com_in_k.ravel()
+        st[_c.C_DISTAL : _c.C_DISTAL + 7] = kin._distal_mass
+        st[_c.C_GRAVITY : _c.C_GRAVITY + 3] = kin.gravity
+        # a force or wrench is added in the compiled update; anything else (which raises, as
+        # kin.load_torque_derivative does) and the model variants go through numpy
+        f0 = self._f0
+        self._f0_packed = (
+            f0 is not None and f0.shape in ((3,), (6,)) and bool(np.all(np.isfinite(f0)))
+        )
+        st[_c.C_HAS_F0] = self._f0_packed
+        st[_c.C_F0 : _c.C_F0 + 6] = 0.0
+        if self._f0_packed:
+            st[_c.C_F0 : _c.C_F0 + f0.shape[0]] = f0  # type: ignore[union-attr]
+        eq5 = model.mapping == "stiffness" and model.dKbar_dq is None
+        st[_c.C_EVAL_K] = eq5 and (f0 is None or self._f0_packed)
+        st[_c.C_C1], st[_c.C_C2] = model.c1, model.c2
+        st[_c.C_SIG2], st[_c.C_LAMBDA2] = model.dls_sigma**2, model.dls_lambda**2
+        st[_c.C_MIN_EIG] = model.min_eig
+        st[_c.C_KBAR : _c.C_KBAR + 49] = np.asarray(model.Kbar_J, dtype=float).ravel()
 
     def reset(self) -> None:
         """Forget all samples (the next timestamps may start anywhere)."""
-        self._q = self._q_init.tolist()
-        self._p_shoulder = [0.0, 0.0, 0.0]
+        self._st[_c.S_Q : _c.S_Q + 7] = self._q_init
+        self._st[_c.S_SHOULDER : _c.S_SHOULDER + 3] = 0.0
         self._t_markers = -np.inf
         self._t_emg = -np.inf
         self._t_emg_valid = -np.inf
@@ -263,36 +354,48 @@ class StiffnessEstimator:
                 "(3,) arrays and hand (3, 3) [m]"
             )
         self._t_markers = t
-        m = [sh.tolist(), el.tolist(), wr.tolist(), *hand.tolist()]
-        model = self.model
-        kin = model.kinematics
-        q, held, singular, rejected, fk = solve_one(m, kin, self._q, self.length_tol, self._x1)
-        if fk is None:  # held or rejected: the previous q and shoulder position
-            T, J, G = kin.terms_of_floats(q, self._p_shoulder)
-        else:
-            self._p_shoulder = m[0]
-            self._q = q
-            T, J, G = kin.terms_of_chain(fk, self._p_shoulder)
-        q_arr = np.array(q)
-        if self.f0 is not None:
-            G = G + kin.load_torque_derivative(q_arr, self.f0)
-        res = model.evaluate_one(J, G, q_arr, self._p_b + self._p_t)
-        return StiffnessEstimate(
-            t,
-            T,
-            q_arr,
-            res.K_c,
-            self._p_b,
-            self._p_t,
-            float(res.a_cc),
-            EstimateFlags(
-                held,
-                singular or bool(res.singular),
-                bool(res.projected),
-                rejected,
-                (not self._emg_last_valid) or (t - self._t_emg_valid > self.emg_timeout),
-            ),
+        p_b, p_t = self._p_b, self._p_t
+        T, q, K = _empty((4, 4)), _empty(7), _empty((6, 6))
+        st = self._st
+        try:
+            status = _estimate_frame(sh, el, wr, hand, p_b + p_t, st, self._wk, T, q, K)
+        except TypeError:  # not C-contiguous float64 (3,), (3,), (3,), (3, 3): convert once
+            sh, el, wr, hand = (np.ascontiguousarray(x, dtype=float) for x in (sh, el, wr, hand))
+            status = _estimate_frame(sh, el, wr, hand, p_b + p_t, st, self._wk, T, q, K)
+        if status & _c.NEEDS_MODEL:  # a model variant, an unusual f0: evaluated in numpy
+            status, K = self._evaluate_in_numpy(status, q, p_b + p_t)
+        if not self._emg_last_valid or t - self._t_emg_valid > self.emg_timeout:
+            status |= _EMG_INVALID
+        # a frozen dataclass's __init__ sets each field through object.__setattr__; filling
+        # the instance dict at once is the same object, in half the time (the hot path)
+        e = _new(StiffnessEstimate)
+        e.__dict__.update(
+            t=t,
+            T_b_hand=T,
+            q=q,
+            K_c=K,
+            p_b=p_b,
+            p_t=p_t,
+            a_cc=st[_c.S_A_CC].item(),
+            flags=_FLAGS[status],
         )
+        return e
+
+    def _evaluate_in_numpy(
+        self, status: int, q: FloatArray, p_sum: float
+    ) -> tuple[int, FloatArray]:
+        """K_c of the NEEDS_MODEL frames (status without that bit, K_c) from the workspace's J
+        and G_J: :meth:`StiffnessModel.evaluate_one`, after the load term when f0 is not a
+        finite (3,) or (6,) (:meth:`HumanArmKinematics.load_torque_derivative` raises then)."""
+        model = self._model
+        J, G = self._wk[_c.W_J, :6], self._wk[_c.W_G]
+        if self._f0 is not None and not self._f0_packed:
+            G = G + model.kinematics.load_torque_derivative(q, self._f0)
+        res = model.evaluate_one(J, G, q, p_sum)
+        self._st[_c.S_A_CC] = float(res.a_cc)
+        status &= ~_c.NEEDS_MODEL
+        status |= _c.SINGULAR * bool(res.singular) | _c.PROJECTED * bool(res.projected)
+        return status, res.K_c
 
 
 class BatchEstimate(NamedTuple):
