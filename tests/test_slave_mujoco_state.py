@@ -103,3 +103,42 @@ def test_output_before_any_evaluation_raises() -> None:
     ctrl = CartesianImpedanceController(SlaveIndex.from_model(model), xml=XML)
     with pytest.raises(RuntimeError, match="not been evaluated"):
         ctrl.output()
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["upright", "wall-mounted"])
+def test_compiled_kinematics_match_mujocos_jacobians(which: int) -> None:
+    """The fused tick's kinematics (from xaxis/xanchor/subtree_com) equal mj_jacSite's."""
+    from teleimp_sim.slave import _law
+
+    model, prefix = list(_models())[which]
+    data = mujoco.MjData(model)
+    idx = SlaveIndex.from_model(model, prefix=prefix)
+    dq = np.linspace(-0.5, 0.6, 7)
+    idx.write_state(data, Q0, dq)
+    mujoco.mj_forward(model, data)
+    st = MujocoSlaveState(model, data, idx)
+    st.update(gravity=True)
+    ws = np.zeros(_law.WORKSPACE_SIZE)
+    _law.mujoco_kinematics(ws, *st.tick_tables[:8], *st.tick_tables[9:])
+    v = _law.workspace_views(ws)
+    for name in ("q", "dq", "p", "R", "J", "nle", "g"):
+        np.testing.assert_allclose(v[name], getattr(st, name), atol=1e-12, err_msg=name)
+
+
+def test_apply_writes_the_torque_into_ctrl() -> None:
+    model = mujoco.MjModel.from_xml_string(XML)
+    data = mujoco.MjData(model)
+    idx = SlaveIndex.from_model(model)
+    idx.write_state(data, Q0)
+    mujoco.mj_forward(model, data)
+    st = MujocoSlaveState(model, data, idx)
+    assert st.writes_ctrl
+    a = CartesianImpedanceController(idx, xml=XML)
+    b = CartesianImpedanceController(idx, xml=XML)
+    p, R = idx.site_pose(data, "tcp")
+    ref = ImpedanceReference(p + 0.01, mat_to_quat(R), np.diag([1000.0] * 3 + [100.0] * 3))
+    tau = a.torque(st, ref).copy()
+    assert not data.ctrl.any()  # torque() leaves ctrl alone
+    b.apply(st, ref)
+    np.testing.assert_array_equal(data.ctrl[idx.ctrl], tau)
+    assert np.abs(tau).max() > 0.1

@@ -733,3 +733,196 @@ def new_reference(
             st[S_SIGMA] = 1.0
     set_constants(M12, D, ref_vec[3:9], ref_vec[9:15], vd_zero)
     return REF_OK
+
+
+# ------------------------------------------------------- the controller's workspace
+# Every array of the controller's state lives in one float64 workspace (views), so that the
+# fused tick on MuJoCo's data takes one array for all of it. (name, shape) in order:
+LAYOUT = (
+    ("st", (N_STATE,)),
+    ("cf", (N_CONFIG,)),
+    ("ref_vec", (15,)),  # [p_d (3); v_d (6); F_ff (6)]
+    ("u", (13,)),  # [e (6); J dq (6); 1]
+    ("w", (6,)),
+    ("tau", (7,)),
+    ("R_d", (3, 3)),
+    ("Ks", (4, 6, 6)),
+    ("M12", (12, 13)),
+    ("G", (7, 15)),
+    ("lim", (N_LIM, 7)),
+    ("q", (7,)),  # the kinematics of the tick, read from MuJoCo by mujoco_tick
+    ("dq", (7,)),
+    ("p", (3,)),
+    ("R", (3, 3)),
+    ("J", (6, 7)),
+    ("nle", (7,)),
+    ("g", (7,)),
+)
+
+
+def _offsets() -> dict[str, tuple[int, int]]:
+    out, o = {}, 0
+    for name, shape in LAYOUT:
+        size = int(np.prod(shape))
+        out[name] = (o, size)
+        o += size
+    return out
+
+
+OFFSETS = _offsets()
+WORKSPACE_SIZE = sum(size for _, size in OFFSETS.values())
+O_ST, O_CF, O_REF, O_U = (OFFSETS[k][0] for k in ("st", "cf", "ref_vec", "u"))
+O_W, O_TAU, O_RD, O_KS = (OFFSETS[k][0] for k in ("w", "tau", "R_d", "Ks"))
+O_M12, O_G, O_LIM = (OFFSETS[k][0] for k in ("M12", "G", "lim"))
+O_Q, O_DQ, O_P, O_R = (OFFSETS[k][0] for k in ("q", "dq", "p", "R"))
+O_J, O_NLE, O_GR = (OFFSETS[k][0] for k in ("J", "nle", "g"))
+
+
+def workspace_views(ws: np.ndarray) -> dict[str, np.ndarray]:
+    """The named views of a workspace (C-contiguous, shapes of LAYOUT)."""
+    return {name: ws[o : o + n].reshape(shape) for (name, shape), (o, n) in
+            zip(LAYOUT, OFFSETS.values(), strict=True)}  # fmt: skip
+
+
+# slots of the int table of mujoco_tick
+I_QPOS = 0  # first qpos address of the slave's joints
+I_DOF = 1  # first dof address
+I_CTRL = 2  # first ctrl address of its motors
+I_ALIGNED = 3  # 1 when the base frame is the world frame
+I_SITE = 4  # the controlled site
+I_JNT = 5  # 7 joint ids
+I_BODY = 12  # 7 ids of the bodies the joints move
+N_INTS = 19
+# slots of the float table of mujoco_tick
+F_R_BW = 0  # rotation world -> base (9, row major)
+F_P_WB = 9  # base origin in the world [m]
+F_GRAVITY = 12  # gravity [m/s^2]
+F_MASS = 15  # mass of each joint's subtree [kg] (7)
+N_FRAME = 22
+
+
+@njit(cache=True, nogil=True)
+def mujoco_kinematics(
+    ws: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    xaxis: np.ndarray,
+    xanchor: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    subtree_com: np.ndarray,
+    qfrc_bias: np.ndarray,
+    ints: np.ndarray,
+    frame: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The slave's q, dq, site pose, geometric Jacobian (hinges: ``[a x (p - anchor); a]``),
+    bias torques and gravity torques (``-m_sub g . (a x (c_sub - anchor))`` per joint, with the
+    mass and centre of mass of the subtree the joint moves) from MuJoCo's position and
+    velocity stages, in the base frame, into the workspace."""
+    q = ws[O_Q : O_Q + 7]
+    dq = ws[O_DQ : O_DQ + 7]
+    p = ws[O_P : O_P + 3]
+    R = ws[O_R : O_R + 9].reshape((3, 3))
+    J = ws[O_J : O_J + 42].reshape((6, 7))
+    nle = ws[O_NLE : O_NLE + 7]
+    g = ws[O_GR : O_GR + 7]
+    q0, v0, site = ints[I_QPOS], ints[I_DOF], ints[I_SITE]
+    px, py, pz = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
+    gx, gy, gz = frame[F_GRAVITY], frame[F_GRAVITY + 1], frame[F_GRAVITY + 2]
+    for k in range(7):
+        jid = ints[I_JNT + k]
+        body = ints[I_BODY + k]
+        q[k] = qpos[q0 + k]
+        dq[k] = qvel[v0 + k]
+        nle[k] = qfrc_bias[v0 + k]
+        ax, ay, az = xaxis[jid, 0], xaxis[jid, 1], xaxis[jid, 2]
+        bx, by, bz = xanchor[jid, 0], xanchor[jid, 1], xanchor[jid, 2]
+        rx, ry, rz = px - bx, py - by, pz - bz
+        J[0, k] = ay * rz - az * ry
+        J[1, k] = az * rx - ax * rz
+        J[2, k] = ax * ry - ay * rx
+        J[3, k] = ax
+        J[4, k] = ay
+        J[5, k] = az
+        cx = subtree_com[body, 0] - bx
+        cy = subtree_com[body, 1] - by
+        cz = subtree_com[body, 2] - bz
+        # gravity compensation: -(a x c) . (m g)
+        g[k] = -frame[F_MASS + k] * (
+            (ay * cz - az * cy) * gx + (az * cx - ax * cz) * gy + (ax * cy - ay * cx) * gz
+        )
+    if ints[I_ALIGNED] != 0:
+        p[0], p[1], p[2] = px, py, pz
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = site_xmat[site, 3 * i + j]
+        return
+    Rb = frame[F_R_BW : F_R_BW + 9].reshape((3, 3))
+    d = np.empty(3)
+    d[0] = px - frame[F_P_WB]
+    d[1] = py - frame[F_P_WB + 1]
+    d[2] = pz - frame[F_P_WB + 2]
+    Jw = J.copy()
+    for i in range(3):
+        p[i] = Rb[i, 0] * d[0] + Rb[i, 1] * d[1] + Rb[i, 2] * d[2]
+        for j in range(3):
+            R[i, j] = (
+                Rb[i, 0] * site_xmat[site, j]
+                + Rb[i, 1] * site_xmat[site, 3 + j]
+                + Rb[i, 2] * site_xmat[site, 6 + j]
+            )
+        for k in range(7):
+            J[i, k] = Rb[i, 0] * Jw[0, k] + Rb[i, 1] * Jw[1, k] + Rb[i, 2] * Jw[2, k]
+            J[3 + i, k] = Rb[i, 0] * Jw[3, k] + Rb[i, 1] * Jw[4, k] + Rb[i, 2] * Jw[5, k]
+
+
+@njit(cache=True, nogil=True)
+def mujoco_tick(
+    ws: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    xaxis: np.ndarray,
+    xanchor: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    subtree_com: np.ndarray,
+    qfrc_bias: np.ndarray,
+    ctrl: np.ndarray,
+    ints: np.ndarray,
+    frame: np.ndarray,
+    check_design: bool,
+) -> int:  # pragma: no cover - compiled
+    """One tick on MuJoCo's data: :func:`mujoco_kinematics`, :func:`impedance_tick` on the
+    workspace, and the torque written into ``ctrl`` (unless the law asks for a redesign)."""
+    mujoco_kinematics(
+        ws, qpos, qvel, xaxis, xanchor, site_xpos, site_xmat, subtree_com, qfrc_bias, ints, frame
+    )
+    ref_vec = ws[O_REF : O_REF + 15]
+    tau = ws[O_TAU : O_TAU + 7]
+    status = impedance_tick(
+        ws[O_Q : O_Q + 7],
+        ws[O_DQ : O_DQ + 7],
+        ws[O_P : O_P + 3],
+        ws[O_R : O_R + 9].reshape((3, 3)),
+        ws[O_J : O_J + 42].reshape((6, 7)),
+        ws[O_NLE : O_NLE + 7],
+        ws[O_GR : O_GR + 7],
+        ref_vec[0:3],
+        ws[O_RD : O_RD + 9].reshape((3, 3)),
+        ref_vec[3:9],
+        ws[O_U : O_U + 13],
+        ws[O_KS : O_KS + 144].reshape((4, 6, 6)),
+        ws[O_M12 : O_M12 + 156].reshape((12, 13)),
+        ws[O_G : O_G + 105].reshape((7, 15)),
+        ws[O_LIM : O_LIM + 7 * N_LIM].reshape((N_LIM, 7)),
+        ws[O_CF : O_CF + N_CONFIG],
+        ws[O_ST : O_ST + N_STATE],
+        tau,
+        ws[O_W : O_W + 6],
+        check_design,
+    )
+    c0 = ints[I_CTRL]
+    if status != NEEDS_DESIGN and c0 >= 0:
+        for k in range(7):
+            ctrl[c0 + k] = tau[k]
+    return status

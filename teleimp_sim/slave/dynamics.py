@@ -19,6 +19,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from teleimp_sim.errors import ConfigError
+from teleimp_sim.slave import _law
 from teleimp_sim.slave.index import SlaveIndex
 from teleimp_sim.slave.model import N_JOINTS, SITE_NAMES, build_slave_xml
 
@@ -197,6 +198,7 @@ class MujocoSlaveState:
         self._minv_rows = np.zeros((N_JOINTS, model.nv))
         self._minv = np.zeros((N_JOINTS, N_JOINTS))
         self._sl_v = sl_v
+        self._set_tick_tables(index)
         if self._aligned:
             self.J, self.p, self.R = self._J_world, self._p_world, self._R_world
         else:
@@ -217,6 +219,43 @@ class MujocoSlaveState:
             np.dot(R_bw, Jw[3:], out=self.J[3:])
             np.dot(R_bw, self._p_world - self._p_wb, out=self.p)
             np.dot(R_bw, self._R_world, out=self.R)
+
+    def _set_tick_tables(self, index: SlaveIndex) -> None:
+        """The arguments of the compiled tick (:func:`teleimp_sim.slave._law.mujoco_tick`):
+        MjData's arrays and this slave's addresses and frame."""
+        m, d = self.model, self.data
+        dofs = np.asarray(index.dof_adr, dtype=int)
+        joints = m.dof_jntid[dofs]
+        if not np.all(m.jnt_type[joints] == mujoco.mjtJoint.mjJNT_HINGE):
+            raise ConfigError("the slave's joints must all be hinges", field="slave.prefix")
+        ints = np.zeros(_law.N_INTS, dtype=np.int64)
+        ints[_law.I_QPOS] = int(index.qpos_adr[0])
+        ints[_law.I_DOF] = int(dofs[0])
+        ints[_law.I_ALIGNED] = int(self._aligned)
+        ints[_law.I_SITE] = self._site
+        ints[_law.I_JNT : _law.I_JNT + N_JOINTS] = joints
+        bodies = m.jnt_bodyid[joints]
+        ints[_law.I_BODY : _law.I_BODY + N_JOINTS] = bodies
+        frame = np.zeros(_law.N_FRAME)
+        frame[_law.F_R_BW : _law.F_R_BW + 9] = self._R_bw.ravel()
+        frame[_law.F_P_WB : _law.F_P_WB + 3] = self._p_wb
+        frame[_law.F_GRAVITY : _law.F_GRAVITY + 3] = m.opt.gravity
+        frame[_law.F_MASS : _law.F_MASS + N_JOINTS] = m.body_subtreemass[bodies]
+        arrays = (
+            d.qpos, d.qvel, d.xaxis, d.xanchor, d.site_xpos, d.site_xmat, d.subtree_com,
+            d.qfrc_bias, d.ctrl,
+        )  # fmt: skip
+        no_write = ints.copy()
+        no_write[_law.I_CTRL] = -1
+        self.tick_tables = (*arrays, no_write, frame)
+        ctrl = index.ctrl
+        if isinstance(ctrl, slice) and (ctrl.step in (None, 1)) and ctrl.stop - ctrl.start == 7:
+            ints[_law.I_CTRL] = ctrl.start
+            self.apply_tables = (*arrays, ints, frame)
+            self.writes_ctrl = True
+        else:  # motors at scattered addresses: the caller writes the torque
+            self.apply_tables = self.tick_tables
+            self.writes_ctrl = False
 
     def inverse_inertia(self) -> FloatArray:
         """The slave's inverse joint-space inertia [1/(kg m^2)] of the current forward pass.

@@ -36,12 +36,15 @@ never steps the simulation and never writes ``MjData``. Two ways in:
   (:mod:`teleimp_sim.slave.dynamics`), so it is correct however the caller steps;
 * :meth:`~CartesianImpedanceController.torque` ``(state, ref)`` with a
   :class:`~teleimp_sim.slave.dynamics.MujocoSlaveState`: MuJoCo's own kinematics, bias and
-  gravity forces of the current forward pass (the loop calls ``mj_step1`` before the
-  controller and ``mj_step2`` after it), which saves recomputing them (and includes any part
-  a task adds to the tool); it returns the torque alone and
+  gravity forces and inverse inertia of the current forward pass (the loop calls
+  ``mj_step1`` before the controller and ``mj_step2`` after it), which saves recomputing them
+  (and includes any part a task adds to the tool); it returns the torque alone
+  (:meth:`~CartesianImpedanceController.apply` writes it into ``ctrl`` instead) and
   :meth:`~CartesianImpedanceController.output` gives the full output of the last tick.
 
-The loop writes the torque with ``SlaveIndex.apply_torque``.
+Speed. The law of one tick, the kinematics read from MuJoCo, a new reference and the redesign
+are compiled with numba (:mod:`teleimp_sim.slave._law`, one implementation for both ways in);
+on MuJoCo's state a tick is one compiled call.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from numpy.typing import NDArray
 
 from teleimp_sim.errors import ControllerError
 from teleimp_sim.slave import _law
-from teleimp_sim.slave._law import design, impedance_tick, new_reference
+from teleimp_sim.slave._law import design, impedance_tick, mujoco_tick, new_reference
 from teleimp_sim.slave.config import ImpedanceConfig, ImpedanceReference
 from teleimp_sim.slave.dynamics import MujocoSlaveState, SlaveDynamics
 from teleimp_sim.slave.index import SlaveIndex
@@ -155,8 +158,10 @@ class CartesianImpedanceController:
             else np.full(N_JOINTS, cfg.velocity_limit_damping)
         )
         lower, upper = index.joint_range[:, 0], index.joint_range[:, 1]
-        # the compiled law's per-joint table and constants (slots named in _law)
-        lim = np.zeros((_law.N_LIM, N_JOINTS))
+        # the compiled law's state: views of one workspace (_law.LAYOUT), slots named in _law
+        self._ws = np.zeros(_law.WORKSPACE_SIZE)
+        views = _law.workspace_views(self._ws)
+        lim = views["lim"]
         lim[_law.L_LOWER], lim[_law.L_UPPER] = lower, upper
         lim[_law.L_K_JL], lim[_law.L_D_JL] = k_jl, d_jl
         lim[_law.L_V_MAX], lim[_law.L_D_VL] = v_max, d_vl
@@ -167,7 +172,7 @@ class CartesianImpedanceController:
         lim[_law.L_SAFE_DQ] = cfg.velocity_limit_fraction * v_max
         self._lim = lim
         tank = cfg.tank
-        cf = np.zeros(_law.N_CONFIG)
+        cf = views["cf"]
         cf[_law.C_DT] = self.dt
         cf[_law.C_POSTURE_TOL2] = cfg.damping_posture_tol**2
         cf[_law.C_HAS_TANK] = tank is not None
@@ -181,17 +186,25 @@ class CartesianImpedanceController:
         self._cf = cf
         self._gravity = not cfg.coriolis_compensation or tank is not None
         # u = [e; J dq; 1], the law's input vector (e and the twist are views)
-        self._u = np.zeros(13)
+        self._u = views["u"]
         self._u[12] = 1.0
         self._e = self._u[:6]
         self._tw = self._u[6:12]
-        self._w = np.zeros(6)
-        self._tau = np.zeros(N_JOINTS)
-        self._st = np.zeros(_law.N_STATE)
+        self._w = views["w"]
+        self._tau = views["tau"]
+        self._st = views["st"]
         # K, the start and direction of the rate-limited line, the K of the last design
-        self._Ks = np.zeros((4, 6, 6))
+        self._Ks = views["Ks"]
         self._K_view = self._Ks[_law.K_NOW]
-        self._ref_vec = np.zeros(15)  # [p_d; v_d; F_ff] of the current reference
+        self._ref_vec = views["ref_vec"]  # [p_d; v_d; F_ff] of the current reference
+        self._R_d = views["R_d"]
+        # [w; D (v_d - v)] = M12 [e; v; 1] and tau_null = G [q; dq; 1]
+        self._M12 = views["M12"]
+        self._G = views["G"]
+        self._kin = tuple(views[k] for k in ("q", "dq", "p", "R", "J", "nle", "g"))
+        self._D = np.zeros((6, 6))
+        self._Lam = np.eye(6)
+        self._P = np.eye(N_JOINTS)  # nullspace projector N^T of the last design
         self._p_d, self._v_d = self._ref_vec[:3], self._ref_vec[3:9]
         self._gains = np.array(
             [
@@ -217,17 +230,17 @@ class CartesianImpedanceController:
         st[_law.S_SIGMA] = st[_law.S_DSIGMA] = 1.0
         st[_law.S_KTOL2] = 1.0
         st[_law.S_VD_ZERO] = 1.0
-        self._R_d = np.eye(3)
+        self._R_d[:] = np.eye(3)
         self._cmd_flags = (False, False)
-        self._D = np.zeros((6, 6))
+        self._D[:] = 0.0
         self._lim[_law.L_Q_AT_D] = 0.0
-        self._Lam = np.eye(6)
-        self._P = np.eye(N_JOINTS)  # nullspace projector N^T of the last design
+        self._Lam[:] = np.eye(6)
+        self._P[:] = np.eye(N_JOINTS)
         self._q_null: FloatArray | None = None
         self._kn_qn = np.zeros(N_JOINTS)
-        # [w; D (v_d - v)] = M12 [e; v; 1] and tau_null = G [q; dq; 1]
-        self._M12 = np.zeros((12, 13))
-        self._G = np.zeros((N_JOINTS, 2 * N_JOINTS + 1))
+        self._M12[:] = 0.0
+        self._G[:] = 0.0
+        self._tau[:] = 0.0
         self._last: tuple | None = None
         tank = self.config.tank
         self.tank_energy = tank.initial if tank is not None else float("nan")
@@ -323,7 +336,7 @@ class CartesianImpedanceController:
         dq = np.ascontiguousarray(dq, dtype=float)
         dyn.update_kinematics(q, dq, gravity=self._gravity)
         g = dyn.g if self._gravity else _ZERO7
-        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref, None)
+        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref)
         return self.output()
 
     def torque(self, state: MujocoSlaveState, ref: ImpedanceReference) -> FloatArray:
@@ -335,17 +348,34 @@ class CartesianImpedanceController:
         The returned array is the controller's own buffer, overwritten at the next tick:
         copy it to keep it.
         """
-        state.update(self._gravity)
-        return self._tick(
-            state.q, state.dq, state.p, state.R, state.J, state.nle, state.g, ref, state
-        )
+        return self._mujoco_tick(state, ref, state.tick_tables)
+
+    def apply(self, state: MujocoSlaveState, ref: ImpedanceReference) -> None:
+        """:meth:`torque`, written straight into the slave's ``ctrl`` of ``state``'s data
+        (one compiled call per tick; the closed loop's way in)."""
+        self._mujoco_tick(state, ref, state.apply_tables)
+
+    def _mujoco_tick(
+        self, state: MujocoSlaveState, ref: ImpedanceReference, tables: tuple
+    ) -> FloatArray:
+        if ref is not self._ref:
+            self._new_reference(ref)
+        if self._q_null is None:
+            self.set_posture(state.q)
+        status = mujoco_tick(self._ws, *tables, True)
+        damping_updated = status == _law.NEEDS_DESIGN
+        if damping_updated:
+            # redesign at this posture with the K of the last tick, then the law again
+            q, J = self._kin[0], self._kin[4]
+            self._redesign(q, J, state.inverse_inertia())
+            status = mujoco_tick(self._ws, *tables, False)
+        kin = self._kin
+        self._last = (kin[2], kin[3], status, damping_updated)
+        self._count_events(status, damping_updated)
+        return self._tau
 
     def output(self) -> ImpedanceOutput:
-        """The full output of the last evaluation (copies).
-
-        After :meth:`torque`, the site pose is read from the state's views into ``MjData``:
-        call this before the next forward pass of that data.
-        """
+        """The full output of the last evaluation (copies; valid until the next tick)."""
         if self._last is None:
             raise RuntimeError("the controller has not been evaluated since its reset")
         p, R, status, upd = self._last
@@ -385,13 +415,11 @@ class CartesianImpedanceController:
         nle: FloatArray,
         g: FloatArray,
         ref: ImpedanceReference,
-        state: MujocoSlaveState | None,
     ) -> FloatArray:
         """The control law of one tick (see the module docstring); returns the torque.
 
         The law itself is compiled (:func:`teleimp_sim.slave._law.impedance_tick`); here are
-        a new reference and the redesign when the law asks for one (with the inverse inertia
-        of MuJoCo's forward pass when ``state`` is given, else pinocchio's).
+        a new reference and the redesign when the law asks for one (pinocchio's M^-1).
         """
         if ref is not self._ref:
             self._new_reference(ref)
@@ -405,13 +433,13 @@ class CartesianImpedanceController:
         damping_updated = status == _law.NEEDS_DESIGN
         if damping_updated:
             # redesign at this posture with the K of the last tick, then the law again
-            Minv = (
-                state.inverse_inertia() if state is not None else self.dynamics.inverse_inertia(q)
-            )
-            self._redesign(q, J, Minv)
+            self._redesign(q, J, self.dynamics.inverse_inertia(q))
             status = impedance_tick(q, dq, p, R, J, nle, g, *args, False)
         self._last = (p, R, status, damping_updated)
+        self._count_events(status, damping_updated)
+        return self._tau
 
+    def _count_events(self, status: int, damping_updated: bool) -> None:
         projected, clipped = self._cmd_flags
         rate_limited = self._st[_law.S_SIGMA] < 1.0
         if status or projected or clipped or rate_limited or damping_updated:
@@ -426,4 +454,3 @@ class CartesianImpedanceController:
                 ev["joint_limit_active"] += bool(status & _law.JOINT_LIMIT_ACTIVE)
                 ev["velocity_limit_active"] += bool(status & _law.VELOCITY_LIMIT_ACTIVE)
             ev["damping_updated"] += damping_updated
-        return self._tau

@@ -163,8 +163,6 @@ class TeleimpedanceLoop:
         self._act_t = [int(act[names.index(n)]) for n in ELECTRODE_MUSCLES["triceps"]]
         self._contacts = ContactReader(m, self.scene.info.slave_geoms, self.task.task_geoms)
         self._slave_state = MujocoSlaveState(m, d, self.scene.slave, self.controller.config.site)
-        sel = self.scene.slave.ctrl
-        self._ctrl_view = d.ctrl[sel] if isinstance(sel, slice) else None
         # the task's touch sensors: one value, or a contiguous block, read per tick
         touch = [int(a) for a in self.task.touch_adr]
         self._touch_one = touch[0] if len(touch) == 1 else None
@@ -349,7 +347,7 @@ class TeleimpedanceLoop:
                 received.p_s_tool, received.quat_s_tool, received.K_s
             )
         ctrl, state, ref = self.controller, self._slave_state, self._imp_ref
-        cview = self._ctrl_view
+        apply, writes = ctrl.apply, state.writes_ctrl
         one, block = self._touch_one, self._touch_block
         sensordata = d.sensordata
         due, cycle = self._sense_due, len(self._sense_due)
@@ -361,8 +359,8 @@ class TeleimpedanceLoop:
             if due[tick % cycle] and tick != self._sensed_tick:
                 self._sense(tick)
                 self._sensed_tick = tick
-            if cview is not None:
-                cview[:] = ctrl.torque(state, ref)
+            if writes:  # the compiled tick writes the slave's ctrl itself
+                apply(state, ref)
             else:
                 sc.slave.apply_torque(d, ctrl.torque(state, ref))
             step2()
