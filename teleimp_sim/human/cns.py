@@ -39,16 +39,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from teleimp_sim.errors import ConfigError
+from teleimp_sim.human import _cns_law as law
 from teleimp_sim.human import ik
 from teleimp_sim.human.command import MuscleCommand, Proprioception
 from teleimp_sim.human.index import HumanIndex
 from teleimp_sim.human.intent import Intent
 from teleimp_sim.human.muscles import BETA, BICEPS, GAMMA, TRICEPS
 from teleimp_sim.human.reflex import ReflexConfig, StretchReflex, Tremor, TremorConfig
-from teleimp_sim.human.statics import _sigma2_eye, solve_nonnegative_nnls, spd_solve
+from teleimp_sim.human.statics import solve_nonnegative_nnls
 
 FloatArray = NDArray[np.float64]
 _max = np.maximum.reduce  # ndarray.max without its Python-level wrapper
+_NO_TREMOR = np.zeros(0)  # cns_tick's "no tremor this tick"
 
 
 @dataclass(frozen=True)
@@ -153,32 +155,42 @@ class CNS:
         self.dt = 1.0 / c.rate_hz
         self.lengths = arm_lengths(model, index)
         self._d = mujoco.MjData(model)  # the internal model's state (qvel stays 0)
-        self._gear = model.actuator_gear[index.actuator_ids, 0].copy()
-        self._damping = model.dof_damping[index.dof_adr].copy()
-        jid = index.joint_ids
-        self._k_spring = np.stack(
-            [model.jnt_stiffness[jid], *model.jnt_stiffnesspoly[jid].T]
-        )  # (3, 7): linear, quadratic, cubic coefficients
-        self._q_spring = model.qpos_spring[index.qpos_adr].copy()
         n = index.n_muscles
+        self._n = n
         pair = [i for i, name in enumerate(index.muscle_names) if name in BICEPS + TRICEPS]
         weights = np.ones(n)
         weights[pair] = c.pair_weight
-        # constants of the posture solve (see statics.py): A / sqrt(w) = R^T diag(-F / sqrt(w))
         f_max, l_opt = index.f_max, index.l_opt
-        self._sw = np.sqrt(weights)
-        self._neg_f_sw = (-f_max / self._sw)[:, None]
-        self._k_gain = GAMMA * f_max / l_opt  # unit stiffness per activation [N/m]
-        self._beta_f = BETA * f_max / l_opt  # unit viscosity per activation [N s/m]
-        self._s2c = _sigma2_eye(7, float(c.torque_tolerance))  # as statics.solve_nonnegative
-        self._all_free = np.ones(n, dtype=bool).tobytes()
-        self._f_max = f_max
-        self._bind_views()
+        self._sw = np.sqrt(weights)  # the problem is solved in z = sqrt(w) (a - a_min)
+        # the compiled posture solve's tables (slots named in _cns_law)
+        U = np.zeros((law.N_U, n))
+        U[law.U_GEAR] = model.actuator_gear[index.actuator_ids, 0]
+        U[law.U_F_MAX] = f_max
+        U[law.U_SW] = self._sw
+        U[law.U_K_GAIN] = GAMMA * f_max / l_opt  # unit stiffness per activation [N/m]
+        U[law.U_BETA_F] = BETA * f_max / l_opt  # unit viscosity per activation [N s/m]
+        self._U = U
+        jid = index.joint_ids
+        Q = np.zeros((law.N_Q, 7))
+        Q[law.Q_K1] = model.jnt_stiffness[jid]
+        Q[law.Q_K2 : law.Q_K3 + 1] = model.jnt_stiffnesspoly[jid].T  # quadratic, cubic
+        Q[law.Q_SPRING] = model.qpos_spring[index.qpos_adr]
+        Q[law.Q_DAMPING] = model.dof_damping[index.dof_adr]
+        self._Q = Q
+        cf = np.zeros(law.N_P)
+        cf[law.P_A_MIN] = c.a_min
+        cf[law.P_SIGMA2] = float(c.torque_tolerance) ** 2
+        cf[law.P_FEEDFORWARD] = c.velocity_feedforward
+        self._cf = cf
+        self._ik_cf = ik.inverse_constants(self.lengths)
+        self._tendon_ids = index.tendon_ids.astype(np.int64)
+        self._dof_adr = index.dof_adr.astype(np.int64)
+        self._tenJ_map = np.stack([index.tenJ_src, index.tenJ_dst]).astype(np.int64)
+        self._work = np.zeros((law.N_WORK, max(n, 7)))
+        self._free = np.ones(n, dtype=np.bool_)  # units above a_min (the warm start)
         self._bias = np.zeros(model.nv)
-        self._n_r = n * 7
-        self._unit_gear = bool(np.all(self._gear == 1.0))
-        self._linear_springs = not np.any(self._k_spring[1:])
-        self.reflex = StretchReflex(c.reflex, index.l_opt, index.f_max, self.dt)
+        self._bind_views()
+        self.reflex = StretchReflex(c.reflex, l_opt, f_max, self.dt)
         self.tremor = Tremor(c.tremor, n, self.dt, rng or np.random.default_rng(0))
         self._every = round(c.rate_hz / c.posture_rate_hz)
         self._reflex_on = c.reflex.enabled
@@ -188,7 +200,6 @@ class CNS:
         self._solved: tuple[list[float], list[float], float, float] | None = None
         self._t_solved = -np.inf
         self._q_prev: FloatArray | None = None
-        self._free: NDArray[np.bool_] | None = None
         # the solved command, rows: activation, gain0, l_ref; and their rates of change [1/s]
         self._X = np.zeros((3, n))
         self._X[0] = c.a_rest
@@ -200,7 +211,6 @@ class CNS:
 
     def _bind_views(self) -> None:
         """Views of the private data's arrays (MjData allocates them once)."""
-        self._qpos = self._d.qpos[self.index.qpos_sel]
         self._ten_length = self._d.ten_length
         self._ten_J = self._d.ten_J
 
@@ -210,91 +220,57 @@ class CNS:
         self._bind_views()
 
     # --- the internal model ------------------------------------------------------------------
-    def _evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Unit lengths (n,), moment arms (n, 7) and the torque of gravity + springs at q."""
-        L, R, need = self._evaluate_need(q)
-        return L, R, -need
-
-    def _evaluate_need(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Like :meth:`_evaluate`, with the torque the muscles must produce (its negative)."""
-        m, d, ix = self.model, self._d, self.index
-        self._qpos[:] = q
+    def _forward_internal(self, q: FloatArray) -> None:
+        """Kinematics, tendons and gravity (``self._bias``) of the internal model at q."""
+        m, d = self.model, self._d
+        d.qpos[self.index.qpos_sel] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_tendon(m, d)
-        L = self._ten_length[ix.tendon_ids]
-        R = np.zeros(self._n_r)
-        R[ix.tenJ_dst] = self._ten_J[ix.tenJ_src]
-        R = R.reshape(ix.n_muscles, 7)
-        if not self._unit_gear:
-            L = L * self._gear
-            R = R * self._gear[:, None]
-        bias = self._bias
-        mujoco.mj_rne(m, d, 0, bias)  # qvel = 0 in this private data: gravity only
-        x = q - self._q_spring
-        if self._linear_springs:
-            spring = self._k_spring[0] * x
-        else:
-            spring = (self._k_spring[0] + (self._k_spring[1] + self._k_spring[2] * x) * x) * x
-        spring += bias[ix.dof_sel]
-        return L, R, spring
+        mujoco.mj_rne(m, d, 0, self._bias)  # qvel = 0 in this private data: gravity only
+
+    def _evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Unit lengths (n,), moment arms (n, 7) and the torque of gravity + springs at q
+        (numpy; the posture solve gathers the same in :func:`_cns_law.posture_solve`)."""
+        ix, Q = self.index, self._Q
+        self._forward_internal(q)
+        gear = self._U[law.U_GEAR]
+        L = self._ten_length[ix.tendon_ids] * gear
+        R = ix.moment_arms(self._d) * gear[:, None]
+        x = q - Q[law.Q_SPRING]
+        spring = (Q[law.Q_K1] + (Q[law.Q_K2] + Q[law.Q_K3] * x) * x) * x
+        return L, R, -(spring + self._bias[ix.dof_sel])
 
     def solve_posture(self, q_d: FloatArray, cocontraction: float, qdot_d: FloatArray) -> None:
-        """Static optimization at q_d: activations near the co-contraction pattern that produce
-        the needed torque, and reference lengths that make q_d an exact equilibrium."""
+        """Static optimization at q_d [rad]: activations near the co-contraction pattern that
+        produce the needed torque, and reference lengths that make q_d an exact equilibrium
+        (moving at qdot_d [rad/s]: the viscous feed-forward). The arithmetic is
+        :func:`_cns_law.posture_solve`'s (``statics.solve_activations`` with the weights
+        folded into A, then ``statics.reference_lengths``)."""
         c = self.config
-        L, R, tau_need = self._evaluate_need(q_d)
-        f_max = self._f_max
-        if c.velocity_feedforward and qdot_d.any():
-            b = self._beta_f * self._X[0]
-            tau_need += R.T.dot(b * R.dot(qdot_d)) + self._damping * qdot_d
+        q_d = np.ascontiguousarray(q_d, dtype=float)
+        qdot_d = np.ascontiguousarray(qdot_d, dtype=float)
+        self._forward_internal(q_d)
         target = c.a_rest + cocontraction * (c.a_max_cocontraction - c.a_rest)
-        # statics.solve_activations with the weights folded into A
-        As = (R * self._neg_f_sw).T
-        r = tau_need + c.a_min * R.T.dot(f_max)
-        z = self._solve_nonnegative(As, r, (target - c.a_min) * self._sw)
-        a = z / self._sw
-        a += c.a_min
-        np.minimum(a, 1.0, out=a)
-        # statics.reference_lengths
-        k = self._k_gain * a
-        e = tau_need + R.T.dot(a * f_max)
-        y = spd_solve((R * k[:, None]).T.dot(R), -e)
-        X = np.empty_like(self._X)
-        X[0] = a
-        np.subtract(L, R.dot(y), out=X[2])
-        np.multiply(self._k_gain, X[2], out=X[1])
-        X[1] -= f_max
+        X = np.empty((3, self._n))
+        w = self._work
+        status = law.posture_solve(
+            q_d, qdot_d, target, self._ten_length, self._ten_J, self._bias,
+            self._tendon_ids, self._dof_adr, self._tenJ_map,
+            self._U, self._Q, self._cf, self._X[0], self._free, w, X,
+        )  # fmt: skip
+        if status == law.NOT_SETTLED:  # rare: the stacked problem by scipy's nnls
+            n = self._n
+            z, F = solve_nonnegative_nnls(
+                w[law.W_AS : law.W_AS + 7, :n], w[law.W_R, :7], w[law.W_T, :n],
+                c.torque_tolerance,
+            )  # fmt: skip
+            self._free[:] = F
+            law.posture_finish(z, w, self._U, self._cf, X)
         self._X = X
         self._q_target = q_d
-        self.reflex.set_activation(a)
+        self.reflex.set_activation(X[0])
         self.n_solves += 1
-
-    def _solve_nonnegative(self, A: FloatArray, r: FloatArray, t: FloatArray) -> FloatArray:
-        """:func:`statics.solve_nonnegative` warm-started from the last free set (the same
-        arithmetic, less call overhead); keeps the new free set."""
-        F = self._free
-        if F is None:
-            F = np.ones(A.shape[1], dtype=bool)
-        key = F.tobytes()
-        s2 = self._s2c
-        for _ in range(6):
-            if key == self._all_free:
-                AF, tF = A, t
-            else:
-                AF, tF = A[:, F], t[F]
-            y = spd_solve(s2 + AF.dot(AF.T), r - AF.dot(tF))
-            u = A.T.dot(y)
-            u += t
-            F_new = u > 0.0
-            key_new = F_new.tobytes()
-            if key_new == key:
-                np.maximum(u, 0.0, out=u)  # u[~F] = 0: F is exactly where u > 0
-                self._free = F
-                return u
-            F, key = F_new, key_new
-        u, self._free = solve_nonnegative_nnls(A, r, t, self.config.torque_tolerance)
-        return u
 
     def _changed(self, intent: Intent) -> bool:
         """Whether the intent moved beyond the resolve tolerances since the last solve."""
@@ -314,7 +290,14 @@ class CNS:
         )
 
     def _solve_intent(self, t: float, intent: Intent, *, still: bool = False) -> None:
-        res = ik.inverse(intent.p_b_hand, intent.quat_b_hand, intent.swivel, self.lengths)
+        q = np.empty(7)  # ik.inverse's arithmetic, compiled
+        clipped = law.ik_inverse(
+            np.ascontiguousarray(intent.p_b_hand),
+            np.ascontiguousarray(intent.quat_b_hand),
+            float(intent.swivel),
+            self._ik_cf,
+            q,
+        )
         elapsed = t - self._t_solved
         c_goal = float(intent.cocontraction)
         if self._solved is None:
@@ -332,14 +315,14 @@ class CNS:
         )
         qdot = np.zeros(7)
         if moving:
-            qdot = (res.q - self._q_prev) / elapsed
+            qdot = (q - self._q_prev) / elapsed
             if _max(np.abs(qdot)) > self.config.max_feedforward_speed:  # a jump
                 qdot[:] = 0.0
                 moving = False
         X0 = self._X
-        self._q_prev = res.q
-        self._clipped = res.clipped
-        self.solve_posture(res.q, c_new, qdot)
+        self._q_prev = q
+        self._clipped = bool(clipped)
+        self.solve_posture(q, c_new, qdot)
         self._moving = moving
         self._S = (self._X - X0) / elapsed if moving else np.zeros_like(self._X)
         self._solved = (
@@ -366,17 +349,15 @@ class CNS:
             elif self._moving:  # the intent stopped: settle without feed-forward
                 self._solve_intent(t, intent, still=True)
         self._calls = calls + 1
-        if self._moving:
-            X = self._S * (t - self._t_solved)
-            X += self._X
-        else:
-            X = self._X
-        a, gain0, l_ref = X
-        u = a
-        if self._reflex_on:
-            u = a + self.reflex.excitation(sense.muscle_length, sense.muscle_velocity, l_ref)
-        if self._tremor_on:
-            u = u + a * self.tremor.sample()
+        out = np.empty((4, self._n))
+        rx = self.reflex
+        rx._k = law.cns_tick(
+            t - self._t_solved, self._moving, self._X, self._S,
+            sense.muscle_length, sense.muscle_velocity,
+            self._reflex_on, rx._buf, rx._gains, rx._k, rx.lag,
+            self.tremor.sample() if self._tremor_on else _NO_TREMOR, out,
+        )  # fmt: skip
+        u, a, l_ref, gain0 = out
         # no clipping here: MuJoCo clamps ctrl to the actuators' ctrlrange [0, 1]
         return MuscleCommand(t, u, a, l_ref, gain0, self._q_target, self._clipped)
 

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from teleimp_sim.errors import ConfigError, EMGError
 from teleimp_sim.estimation.emg_processing import EMG_CHANNELS
+from teleimp_sim.human import _sensor_law as law
 from teleimp_sim.human.motor_units import MotorUnitConfig, MotorUnitPool
 
 ELECTRODE_MUSCLES: dict[str, tuple[str, ...]] = {
@@ -204,7 +205,6 @@ class EMGSynth:
         self._w_scale = 1.0 / float(np.sqrt(np.sum(sps.sosfilt(self._sos, impulse) ** 2)))
         gains = emg_gain * np.asarray(cfg.electrode_gain, dtype=float)
         self._amp = cfg.mvc_rms_v * gains  # RMS at full activation per electrode [V]
-        self._amp_b, self._amp_t = (float(a) for a in self._amp)
         wb = np.asarray(cfg.biceps_weights, dtype=float)
         wt = np.asarray(cfg.triceps_weights, dtype=float)
         self._wb, self._wt = wb / wb.sum(), wt / wt.sum()
@@ -216,8 +216,14 @@ class EMGSynth:
             else MotorUnitPool(cfg.motor_units, cfg.fs_hz, self._sos, rng_units)
         )
         self._faults: list[EMGFault] = []
-        self._ramp_w: dict[int, NDArray[np.float64]] = {}
-        self._ends = np.empty((2, 2))
+        # the compiled emitter's state (slots named in _sensor_law)
+        self._st = np.zeros(law.N_ST, dtype=np.int64)
+        self._st[law.ST_DELAY] = self._delay
+        self._cf = np.zeros(law.N_CF)
+        self._cf[law.CF_AMP_B], self._cf[law.CF_AMP_T] = self._amp
+        self._cf[law.CF_RANGE] = self._range
+        self._cf[law.CF_MODULATE] = self._pool is None
+        self._ends = np.empty((2, 2))  # ramp's electrode levels, rows start, end
         self.reset()
 
     @property
@@ -239,18 +245,19 @@ class EMGSynth:
         self._n = 0
         e = np.asarray(activation, dtype=float).reshape(2)
         self._check(e, "reset activation")
-        # delay line of electrode amplitudes [V]: written at _wp, read EMD samples behind
+        # delay line of electrode amplitudes [V]: written at st[ST_WP], read EMD samples behind
         self._line = np.empty((self._delay + _LINE, 2))
         self._line[: self._delay] = e * self._amp
-        self._wp = self._delay
-        self._amp_max = float(np.max(e * self._amp))
+        st, cf = self._st, self._cf
+        st[law.ST_WP] = self._delay
+        cf[law.CF_AMP_MAX] = float(np.max(e * self._amp))
         self._zi = np.zeros((self._sos.shape[0], 2, 2))
         self._w = np.zeros((0, 2))
         self._f = np.zeros((0, 2))
-        self._pos = 0
+        st[law.ST_POS] = 0
         self._generate(round(0.5 * self.config.fs_hz))  # let the band-pass reach steady state
-        self._w, self._f, self._pos = self._w[:0], self._f[:0], 0
-        self._faults = list(self.config.faults)
+        self._w, self._f, st[law.ST_POS] = self._w[:0], self._f[:0], 0
+        self._set_faults(list(self.config.faults))
         if self._pool is not None:
             self._pool.reset()
 
@@ -258,11 +265,16 @@ class EMGSynth:
         """Add an electrode fault (times in the run's clock) until the next reset."""
         if not isinstance(fault, EMGFault):
             raise ConfigError(f"expected an EMGFault, got {fault!r}", field="emg.faults")
-        self._faults.append(fault)
+        self._set_faults([*self._faults, fault])
 
     def clear_faults(self) -> None:
         """Remove every injected fault."""
-        self._faults = []
+        self._set_faults([])
+
+    def _set_faults(self, faults: list[EMGFault]) -> None:
+        self._faults = faults
+        # with faults, the samples are clipped after the faults are applied
+        self._cf[law.CF_CLIP] = not faults and self._pool is None
 
     # -- generation -----------------------------------------------------------------------
     def block(self, a_biceps: ArrayLike, a_triceps: ArrayLike, n: int) -> NDArray[np.float64]:
@@ -333,21 +345,12 @@ class EMGSynth:
             self._check(np.array([b0, t0, b1, t1], dtype=float), "electrode activations")
         if not ((type(n) is int or isinstance(n, np.integer)) and 0 < n <= _LINE):
             raise EMGError(f"the number of samples n must be an integer in 1..{_LINE}, got {n!r}")
-        W = self._ramp_w.get(n)
-        if W is None:  # sample k = (1 - w_k) start + w_k end, w_k = (k + 1) / n
-            w = np.arange(1, n + 1) / n
-            W = self._ramp_w[n] = np.column_stack((1.0 - w, w))
-        ab0, at0 = b0 * self._amp_b, t0 * self._amp_t
-        ab1, at1 = b1 * self._amp_b, t1 * self._amp_t
-        top = max(ab0, at0, ab1, at1)
-        if top > self._amp_max:
-            self._amp_max = top
-        E = self._ends  # the block's end amplitudes [V], rows start, end
-        E[0, 0] = ab0
-        E[0, 1] = at0
-        E[1, 0] = ab1
-        E[1, 1] = at1
-        return self._emit(E, n, W)
+        E = self._ends
+        E[0, 0] = b0
+        E[0, 1] = t0
+        E[1, 0] = b1
+        E[1, 1] = t1
+        return self._emit(E, law.RAMP, n)
 
     def _held(self, hb: list[float], ht: list[float], n: int) -> NDArray[np.float64]:
         """The hot path: head activations held over a block of n <= _LINE samples."""
@@ -359,10 +362,10 @@ class EMGSynth:
             eb != eb or et != et
         ):
             self._check(np.array(hb + ht, dtype=float), "head activations")
-        ab, at = eb * self._amp_b, et * self._amp_t
-        if ab > self._amp_max or at > self._amp_max:
-            self._amp_max = max(ab, at)
-        return self._emit((ab, at), n)
+        E = self._ends
+        E[0, 0] = eb
+        E[0, 1] = et
+        return self._emit(E, law.HELD, n)
 
     def generate(self, activation: ArrayLike) -> NDArray[np.float64]:
         """Raw samples [V], shape (N, 2), for electrode activations of shape (N, 2) in [0, 1].
@@ -374,12 +377,10 @@ class EMGSynth:
         if e.ndim != 2 or e.shape[1] != 2:
             raise EMGError(f"electrode activations must have shape (N, 2), got {e.shape}")
         self._check(e, "electrode activations")
-        amp = e * self._amp
-        if amp.size:
-            self._amp_max = max(self._amp_max, float(amp.max()))
+        e = np.ascontiguousarray(e)
         parts = [
-            self._emit(amp[i : i + _LINE], len(amp[i : i + _LINE]))
-            for i in range(0, len(amp), _LINE)
+            self._emit(e[i : i + _LINE], law.PER_SAMPLE, len(e[i : i + _LINE]))
+            for i in range(0, len(e), _LINE)
         ]
         if len(parts) == 1:
             return parts[0]
@@ -417,7 +418,9 @@ class EMGSynth:
 
     def _generate(self, n: int) -> None:
         """Append at least ``n`` samples of unit band noise and floor noise to the buffers."""
-        parts_w, parts_f = [self._w[self._pos :]], [self._f[self._pos :]]
+        st, cf = self._st, self._cf
+        pos = int(st[law.ST_POS])
+        parts_w, parts_f = [self._w[pos:]], [self._f[pos:]]
         for _ in range(-(-n // _CHUNK)):  # whole chunks, so the draws never depend on n
             white = self._rng_signal.standard_normal((_CHUNK, 2))
             floor = self._rng_signal.standard_normal((_CHUNK, 2)) * self.config.noise_floor_v
@@ -426,48 +429,32 @@ class EMGSynth:
             parts_f.append(floor)
         self._w = np.concatenate(parts_w)
         self._f = np.concatenate(parts_f)
-        self._pos = 0
-        self._bound_w = float(np.abs(self._w).max())
-        self._bound_f = float(np.abs(self._f).max())
+        st[law.ST_POS] = 0
+        cf[law.CF_BOUND_W] = float(np.abs(self._w).max())
+        cf[law.CF_BOUND_F] = float(np.abs(self._f).max())
 
-    def _emit(
-        self,
-        amp: NDArray[np.float64] | tuple[float, float],
-        n: int,
-        W: NDArray[np.float64] | None = None,
-    ) -> NDArray[np.float64]:
-        """Samples for ``n <= _LINE`` amplitudes (n, 2) or one held pair [V]; with ``W``
-        (n, 2), the amplitudes are ``W @ amp`` (``amp`` (2, 2)), written straight into the
-        delay line."""
-        if self._pos + n > self._w.shape[0]:
+    def _emit(self, levels: NDArray[np.float64], mode: int, n: int) -> NDArray[np.float64]:
+        """Samples for ``n <= _LINE`` electrode levels given by ``mode``
+        (:func:`teleimp_sim.human._sensor_law.emg_emit`), faults and the motor-unit pool
+        applied here."""
+        st = self._st
+        if st[law.ST_POS] + n > self._w.shape[0]:
             self._generate(n)
-        i = self._pos
-        self._pos = i + n
-        wp = self._wp
-        if wp + n > self._line.shape[0]:  # move the pending EMD samples to the front
-            d = self._delay
-            self._line[:d] = self._line[wp - d : wp]
-            wp = d
-        if W is None:
-            self._line[wp : wp + n] = amp
-        else:
-            np.dot(W, amp, out=self._line[wp : wp + n])
-        self._wp = wp + n
-        rp = wp - self._delay
-        if self._pool is None:  # (the ufuncs called directly: cheaper than the operators)
-            x = np.multiply(self._line[rp : rp + n], self._w[i : i + n])
-        else:
+        i = int(st[law.ST_POS])
+        x = np.empty((n, 2))
+        law.emg_emit(self._line, st, self._cf, self._w, self._f, levels, mode, n, x)
+        if self._pool is not None:
+            rp = int(st[law.ST_WP]) - n - self._delay
             act = self._line[rp : rp + n] * (1.0 / self._amp)
             x = self._pool.block(act) * self._amp
-        np.add(x, self._f[i : i + n], out=x)
+            np.add(x, self._f[i : i + n], out=x)
         n0 = self._n
         self._n = n0 + n
-        r = self._range
         if self._faults:
             x = self._apply_faults(x, self.t0 + n0 / self.config.fs_hz)
-            np.clip(x, -r, r, out=x)
-        elif self._pool is not None or self._amp_max * self._bound_w + self._bound_f >= r:
-            np.clip(x, -r, r, out=x)
+            np.clip(x, -self._range, self._range, out=x)
+        elif self._pool is not None:
+            np.clip(x, -self._range, self._range, out=x)
         return x
 
     def _apply_faults(self, x: NDArray[np.float64], t_start: float) -> NDArray[np.float64]:

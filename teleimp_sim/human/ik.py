@@ -28,6 +28,7 @@ from math import acos, atan2, cos, sin, sqrt
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from teleimp_sim.human import _cns_law as law
 from teleimp_sim.human.arm_model import JOINT_RANGES_DEG, R_B0
 from teleimp_sim.human.subject import Subject
 from teleimp_sim.math import rot_y, rot_z
@@ -124,6 +125,21 @@ def _zyz_f(m00: float, m10: float, m02: float, m12: float, m20: float, m21: floa
     if sin(b) < 1e-9:  # gimbal lock: put the whole rotation in a
         return atan2(m10, m00), b, 0.0
     return atan2(-m12, -m02), b, atan2(-m21, m20)
+
+
+def inverse_constants(lengths: ArmLengths) -> FloatArray:
+    """The constant table of the compiled :func:`teleimp_sim.human._cns_law.ik_inverse`
+    (slots ``IK_*`` there): the lengths [m], the reach limits [m] and the joint ranges [rad]
+    that :func:`inverse` uses."""
+    lu, ll = lengths.l_u, lengths.l_l
+    cf = np.empty(law.N_IK)
+    cf[law.IK_LU], cf[law.IK_LL], cf[law.IK_LH] = lu, ll, lengths.l_h
+    cf[law.IK_DMAX] = sqrt(lu * lu + ll * ll + 2 * lu * ll * cos(MIN_FLEXION))
+    cf[law.IK_DMIN] = abs(lu - ll) + 1e-6
+    cf[law.IK_LO : law.IK_LO + 7] = _LO_F
+    cf[law.IK_HI : law.IK_HI + 7] = _HI_F
+    cf[law.IK_MID : law.IK_MID + 7] = _MID_F
+    return cf
 
 
 def inverse(

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from teleimp_sim.errors import ConfigError, HumanModelError, MarkerError
 from teleimp_sim.estimation.marker_set import HAND_CLUSTER_LOCAL, MarkerFrame
+from teleimp_sim.human import _sensor_law as law
 
 _N_MARKERS = 6  # shoulder, elbow, wrist, three hand-cluster markers
 _FRAMES = 1024  # frames of noise and occlusion generated at a time
@@ -143,8 +144,6 @@ class MarkerTruthReader:
                 )
             ids.append(i)
         self._ids = np.array(ids)
-        ids4 = list(range(ids[0], ids[0] + 4))
-        self._landmarks = slice(ids[0], ids[0] + 4) if ids == ids4 else np.array(ids)
         self._palm = int(ids[3])
         # {b} coincides with the world when the base is welded to the world at the origin
         base_pose = np.concatenate([model.body_pos[self._base], model.body_quat[self._base]])
@@ -213,13 +212,11 @@ class MarkerSynth:
         # soft-tissue offsets: shoulder (in {b}), elbow (frame 3), wrist (frame 5), hand (frame 7)
         self.offsets = self._rng_tissue.normal(0.0, s, (4, 3)) if s > 0 else np.zeros((4, 3))
         self._hand_local = HAND_CLUSTER_LOCAL + self.offsets[3]
-        # markers = _select @ [shoulder; elbow; wrist; palm; R_b_palm^T] (frame_from_data)
-        self._select = np.zeros((_N_MARKERS, 7))
-        self._select[[0, 1, 2], [0, 1, 2]] = 1.0
-        self._select[3:, 3] = 1.0
-        self._select[3:, 4:] = self._hand_local
+        # frame_from_data's geometry (rows named in _sensor_law)
+        self._G = np.zeros((law.N_G, 3))
+        self._G[law.G_HAND : law.G_HAND + 3] = self._hand_local
+        self._G[law.G_SHOULDER : law.G_WRIST + 1] = self.offsets[:3]
         self._tissue = s > 0
-        self._y = np.empty((7, 3))  # frame_from_data's [landmarks; R_palm^T]
         self._bound_reader: MarkerTruthReader | None = None
         self._bound_data: mujoco.MjData | None = None
         self._occluded = self._rng_occl.random(_N_MARKERS) < cfg.dropout_prob
@@ -260,9 +257,7 @@ class MarkerSynth:
         self, t: float, reader: MarkerTruthReader, data: mujoco.MjData
     ) -> MarkerFrame:
         """Like ``frame(t, reader.read(data))``, but reading ``MjData`` directly (the loop's
-        fast path: about half the cost)."""
-        if self._tissue:
-            return self.frame(t, reader.read(data))
+        fast path: one compiled call, :func:`teleimp_sim.human._sensor_law.marker_frame`)."""
         if not t > self._t_last:
             raise MarkerError(f"marker frames must have increasing times: {t} after {self._t_last}")
         self._t_last = t
@@ -270,28 +265,14 @@ class MarkerSynth:
             self._generate()
         k = self._k
         self._k = k + 1
-        # all six markers as one product: [landmarks (4 rows); R_palm^T] -> markers; each
-        # marker row takes exactly one landmark row, so world -> {b}, p_b = (p_w - p_wb) R_wb
-        # row-wise, is the landmarks shifted and the product rotated
-        y = self._y
         if self._bound_data is not data or self._bound_reader is not reader:
             self._bind(reader, data)
-        landmarks, palm_t, base_p, base_R = self._views
-        if landmarks is None:  # site ids not consecutive: fancy indexing (a copy) each frame
-            landmarks = data.site_xpos[reader._landmarks]
-        if base_p is None:
-            y[:4] = landmarks
-        else:
-            np.subtract(landmarks, base_p, out=y[:4])
-        y[4:] = palm_t
-        if not math.isfinite(np.vdot(y, y)):
+        site_xpos, site_xmat, xpos, xmat, ids = self._views
+        out = np.empty((_N_MARKERS, 3))
+        if not law.marker_frame(
+            site_xpos, site_xmat, xpos, xmat, ids, self._G, self._noise, self._mask, k, out
+        ):
             raise MarkerError(f"the simulated arm's sites at t = {t} s are NaN or infinite")
-        out = np.dot(self._select, y)
-        if base_R is not None:
-            out = np.dot(out, base_R)
-        out += self._noise[k]
-        if self._any[k]:
-            out[self._mask[k]] = np.nan
         return MarkerFrame(t, out[0], out[1], out[2], out[3:])
 
     def __setstate__(self, state: dict) -> None:
@@ -300,17 +281,14 @@ class MarkerSynth:
         self._bound_reader = self._bound_data = None
 
     def _bind(self, reader: MarkerTruthReader, data: mujoco.MjData) -> None:
-        """Views of ``data``'s arrays that :meth:`frame_from_data` reads (``MjData`` allocates
-        its arrays once, so views stay valid for its lifetime)."""
-        sel = reader._landmarks
-        landmarks = data.site_xpos[sel] if isinstance(sel, slice) else None
-        palm_t = data.site_xmat[reader._palm].reshape(3, 3).T
-        if reader._in_world:
-            base_p = base_R = None
-        else:
-            base_p = data.xpos[reader._base]
-            base_R = data.xmat[reader._base].reshape(3, 3)
-        self._views = (landmarks, palm_t, base_p, base_R)
+        """The arrays of ``data`` that :meth:`frame_from_data` reads (``MjData`` allocates its
+        arrays once, so they stay valid for its lifetime) and the reader's site table."""
+        ids = np.zeros(law.N_I, dtype=np.int64)
+        ids[law.I_SHOULDER : law.I_PALM + 1] = reader._ids
+        ids[law.I_BASE] = reader._base
+        ids[law.I_IN_WORLD] = reader._in_world
+        ids[law.I_TISSUE] = self._tissue
+        self._views = (data.site_xpos, data.site_xmat, data.xpos, data.xmat, ids)
         self._bound_reader, self._bound_data = reader, data
 
     def _add_tissue(self, out: NDArray[np.float64], truth: MarkerTruth) -> None:

@@ -102,14 +102,12 @@ class StretchReflex:
         self.f_max = np.asarray(f_max, dtype=float)
         self.lag = round(config.delay / dt)
         n = self.l_opt.size
-        self._buf = np.zeros((self.lag + 1, n))
-        self._rows = list(self._buf)  # views of the delay line's slots
+        self._buf = np.zeros((self.lag + 1, n))  # the delay line, slot k % (lag + 1)
         self._size = self.lag + 1
         self._enabled = config.enabled
         self._zero = np.zeros(n)
-        self._k = 0
-        self._gain_l = np.zeros(n)
-        self._gain_v = np.zeros(n)
+        self._k = 0  # samples pushed since the reset
+        self._gains = np.zeros((2, n))  # g_l a / l_opt, g_v a / l_opt (set_activation)
 
     def reset(self) -> None:
         """Forget the sensed history (the reflex is silent until it refills)."""
@@ -120,24 +118,25 @@ class StretchReflex:
         """Scale the gains by the background activation (call when it changes)."""
         c = self.config
         a = np.asarray(activation) / self.l_opt
-        self._gain_l = c.length_gain * a
-        self._gain_v = c.velocity_gain * a
+        np.multiply(c.length_gain, a, out=self._gains[0])
+        np.multiply(c.velocity_gain, a, out=self._gains[1])
 
     def excitation(self, length: FloatArray, velocity: FloatArray, l_ref: FloatArray) -> FloatArray:
         """Push one sample (lengths [m], velocities [m/s], references [m]); the excitation (n,)
         the sample of ``delay`` seconds ago produces (zero until the line has filled). The
         gains are those at sensing time. The returned array is the delay line's own slot:
-        read it before the next call."""
+        read it before the next call. (The CNS does the same arithmetic in its compiled tick,
+        :func:`teleimp_sim.human._cns_law.cns_tick`, on the same state.)"""
         size = self._size
         k = self._k
-        row = self._rows[k % size]
+        row = self._buf[k % size]
         np.subtract(length, l_ref, out=row)
-        row *= self._gain_l
-        row += self._gain_v * velocity
+        row *= self._gains[0]
+        row += self._gains[1] * velocity
         self._k = k = k + 1
         if k <= self.lag or not self._enabled:
             return self._zero
-        return self._rows[k % size]
+        return self._buf[k % size]
 
     def static_stiffness(self, activation: FloatArray) -> FloatArray:
         """Steady-state stiffness the reflex adds to each unit [N/m] (0 when disabled)."""
