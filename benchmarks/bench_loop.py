@@ -59,8 +59,9 @@ def part_costs(loop: TeleimpedanceLoop, steps: int) -> dict[str, float]:
     def timed(obj, name, key):
         setattr(obj, name, wrap(getattr(obj, name), key))
 
+    loop.run(0, duration_s=0.5)  # warm: compiled functions loaded, caches filled
     loop.reset(0)
-    timed(loop.controller, "torque", "slave controller (7 ticks)")
+    timed(loop.controller, "apply", "slave controller (7 ticks)")
     timed(loop.sim, "step1", "MuJoCo step1 + step2 (7 ticks)")
     timed(loop.sim, "step2", "MuJoCo step1 + step2 (7 ticks)")
     timed(loop.estimator, "push_markers", "estimator (markers -> K_c)")
@@ -81,22 +82,25 @@ def part_costs(loop: TeleimpedanceLoop, steps: int) -> dict[str, float]:
     timed(loop.controller, "output", "controller output (once)")
     saved = {
         name: getattr(loop_module, name)
-        for name in ("ImpedanceReference", "proprioception", "apply_command", "TaskState")
+        for name in ("proprioception", "apply_command", "TaskState")
     }
     labels = {
-        "ImpedanceReference": "slave reference validation",
         "proprioception": "CNS input and output",
         "apply_command": "CNS input and output",
         "TaskState": "task hooks and metrics",
     }
     for name, f in saved.items():
         setattr(loop_module, name, wrap(f, labels[name]))
+    ref_cls = loop_module.ImpedanceReference
+    unchecked = ref_cls.__dict__["unchecked"]
+    ref_cls.unchecked = wrap(ref_cls.unchecked, "slave reference")
     try:
         t0 = time.perf_counter()
         for _ in range(steps):
             loop.step()
         total = time.perf_counter() - t0
     finally:
+        ref_cls.unchecked = unchecked
         for name, f in saved.items():
             setattr(loop_module, name, f)
     out = {k: v / steps * 1e6 for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
