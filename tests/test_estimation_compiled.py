@@ -387,9 +387,17 @@ def test_errors_are_unchanged() -> None:
     est = StiffnessEstimator(MODEL)
     with pytest.raises(EstimatorInputError, match="marker timestamp must be finite"):
         est.push_markers(MarkerFrame.from_array(np.nan, m[0]))
-    bad = MarkerFrame(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros((3, 2)))
-    with pytest.raises(MarkerError, match="malformed"):
-        est.push_markers(bad)
+    for shoulder, hand in [
+        (np.zeros(3), np.zeros((3, 2))),  # float64 arrays: checked in the compiled update
+        (np.zeros(4), np.zeros((3, 3))),
+        (np.zeros((3, 1)), np.zeros((3, 3))),  # other ranks and types: checked in Python
+        ([0.0, 0.0, 0.0], np.zeros((3, 3))),
+        (np.zeros(3), np.zeros((3, 3), dtype=np.float32)[:, :2]),
+    ]:
+        bad = MarkerFrame(0.0, shoulder, np.zeros(3), np.zeros(3), hand)
+        with pytest.raises(MarkerError, match=r"t = 0\.000000 s is malformed"):
+            est.push_markers(bad)
+    est.push_markers(MarkerFrame.from_array(0.0, m[0]))  # a malformed frame changes nothing
     with pytest.raises(MarkerError, match="expected a MarkerFrame"):
         est.push_markers(object())
 

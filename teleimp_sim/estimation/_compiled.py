@@ -38,6 +38,7 @@ SINGULAR = 2  # a singular band of the arm triangle, or a damped near-singular J
 PROJECTED = 4  # K_c was projected to SPD
 REJECTED = 8  # impossible marker geometry: q and the shoulder position held
 NEEDS_MODEL = 16  # a model variant: the caller evaluates K_c from wk's J and G_J
+MALFORMED = 64  # markers of the wrong shapes: nothing computed, nothing changed
 
 # slots of the estimator's vector ``st``: state first, then constants
 S_Q = 0  # (7) the posture of the last accepted frame [rad]
@@ -375,19 +376,27 @@ def cholesky(A: np.ndarray, shift: float, L: np.ndarray) -> bool:  # pragma: no 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def cholesky_solve(L: np.ndarray, B: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover
-    """``X = (L L^T)^-1 B`` for the lower Cholesky factor L (B and X: n x m)."""
+    """``X = (L L^T)^-1 B`` for the lower Cholesky factor L (B and X: n x m), by forward and
+    back substitution on all m columns at once (rows of X contiguous)."""
     n, m = B.shape
-    for c in range(m):
-        for i in range(n):  # L y = b
-            acc = B[i, c]
-            for k in range(i):
-                acc -= L[i, k] * X[k, c]
-            X[i, c] = acc / L[i, i]
-        for i in range(n - 1, -1, -1):  # L^T x = y
-            acc = X[i, c]
-            for k in range(i + 1, n):
-                acc -= L[k, i] * X[k, c]
-            X[i, c] = acc / L[i, i]
+    inv = np.empty(n)
+    for i in range(n):  # L Y = B
+        inv[i] = 1.0 / L[i, i]
+        for c in range(m):
+            X[i, c] = B[i, c]
+        for k in range(i):
+            lik = L[i, k]
+            for c in range(m):
+                X[i, c] -= lik * X[k, c]
+        for c in range(m):
+            X[i, c] *= inv[i]
+    for i in range(n - 1, -1, -1):  # L^T X = Y
+        for k in range(i + 1, n):
+            lki = L[k, i]
+            for c in range(m):
+                X[i, c] -= lki * X[k, c]
+        for c in range(m):
+            X[i, c] *= inv[i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -473,12 +482,16 @@ def stiffness(
         cholesky(A, 0.0, L)
         cholesky_solve(L, J, P)
     # K = P K_J P^T with K_J = a Kbar_J - G_J
+    KJ = np.empty((7, 7))
+    for k in range(7):
+        for j in range(7):
+            KJ[k, j] = a * st[C_KBAR + 7 * k + j] - G[k, j]
     PK = np.empty((6, 7))
     for i in range(6):
         for j in range(7):
             acc = 0.0
             for k in range(7):
-                acc += P[i, k] * (a * st[C_KBAR + 7 * k + j] - G[k, j])
+                acc += P[i, k] * KJ[k, j]
             PK[i, j] = acc
     for i in range(6):
         for j in range(6):
@@ -524,8 +537,11 @@ def estimate_frame(
 
     A held or rejected frame (see :func:`invert_arm_triangle`) evaluates the previous posture
     at the previous shoulder position; an accepted one becomes the new state. Returns the
-    status bits HELD, SINGULAR, PROJECTED, REJECTED, NEEDS_MODEL.
+    status bits HELD, SINGULAR, PROJECTED, REJECTED, NEEDS_MODEL, or MALFORMED alone (and
+    nothing done) when a marker array has the wrong shape.
     """
+    if sh.shape[0] != 3 or el.shape[0] != 3 or wr.shape[0] != 3 or hand.shape != (3, 3):
+        return MALFORMED
     c = np.empty(7)
     s = np.empty(7)
     status = invert_arm_triangle(sh, el, wr, hand, st, c, s, q)

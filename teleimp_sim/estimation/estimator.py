@@ -345,23 +345,25 @@ class StiffnessEstimator:
             )
         try:
             sh, el, wr, hand = frame.shoulder, frame.elbow, frame.wrist, frame.hand
-            ok = sh.shape == el.shape == wr.shape == (3,) and hand.shape == (3, 3)
         except AttributeError:
-            ok = False
-        if not ok:
-            raise MarkerError(
-                f"marker frame at t = {t:.6f} s is malformed: shoulder, elbow and wrist must be "
-                "(3,) arrays and hand (3, 3) [m]"
-            )
-        self._t_markers = t
+            raise self._malformed(t) from None
         p_b, p_t = self._p_b, self._p_t
         T, q, K = _empty((4, 4)), _empty(7), _empty((6, 6))
         st = self._st
-        try:
+        try:  # the compiled update checks the shapes first (MALFORMED: nothing done)
             status = _estimate_frame(sh, el, wr, hand, p_b + p_t, st, self._wk, T, q, K)
-        except TypeError:  # not C-contiguous float64 (3,), (3,), (3,), (3, 3): convert once
+        except TypeError:  # not C-contiguous float64 arrays: the checks here, then a copy
+            try:
+                ok = sh.shape == el.shape == wr.shape == (3,) and hand.shape == (3, 3)
+            except AttributeError:
+                ok = False
+            if not ok:
+                raise self._malformed(t) from None
             sh, el, wr, hand = (np.ascontiguousarray(x, dtype=float) for x in (sh, el, wr, hand))
             status = _estimate_frame(sh, el, wr, hand, p_b + p_t, st, self._wk, T, q, K)
+        if status & _c.MALFORMED:
+            raise self._malformed(t)
+        self._t_markers = t
         if status & _c.NEEDS_MODEL:  # a model variant, an unusual f0: evaluated in numpy
             status, K = self._evaluate_in_numpy(status, q, p_b + p_t)
         if not self._emg_last_valid or t - self._t_emg_valid > self.emg_timeout:
@@ -376,10 +378,17 @@ class StiffnessEstimator:
             K_c=K,
             p_b=p_b,
             p_t=p_t,
-            a_cc=st[_c.S_A_CC].item(),
+            a_cc=float(st[_c.S_A_CC]),
             flags=_FLAGS[status],
         )
         return e
+
+    @staticmethod
+    def _malformed(t: float) -> MarkerError:
+        return MarkerError(
+            f"marker frame at t = {t:.6f} s is malformed: shoulder, elbow and wrist must be "
+            "(3,) arrays and hand (3, 3) [m]"
+        )
 
     def _evaluate_in_numpy(
         self, status: int, q: FloatArray, p_sum: float
