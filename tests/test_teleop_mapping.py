@@ -133,20 +133,6 @@ def test_bad_mapping_raises():
         MappingConfig(R_sb=np.diag([1.0, 1.0, -1.0]))
 
 
-def test_closed_form_eigenvalue_range_matches_numpy():
-    from teleimp_sim.teleop.mapping import _eigenvalue_range
-
-    rng = np.random.default_rng(5)
-    for k in range(500):
-        K = _random_spd(rng, lo=1.0, hi=5000.0)
-        if k % 10 == 0:
-            K = 700.0 * np.eye(3)  # repeated eigenvalues
-        lo, hi = _eigenvalue_range(K)
-        w = np.linalg.eigvalsh(K)
-        assert lo == pytest.approx(w[0], abs=1e-6 * w[-1])
-        assert hi == pytest.approx(w[-1], abs=1e-6 * w[-1])
-
-
 @pytest.mark.parametrize("mode", ["range", "gain"])
 def test_the_linear_fast_path_equals_the_eigen_map(mode):
     rng = np.random.default_rng(6)

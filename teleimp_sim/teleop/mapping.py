@@ -21,7 +21,8 @@ operator chose by posture survives) and mapping the eigenvalues:
 
 The translation/rotation coupling terms of the estimate are dropped (the slave gets a
 block-diagonal K), which keeps the result exactly SPD. A non-SPD input block is projected onto
-the SPD cone first and the output says so (``projected``).
+the SPD cone first and the output says so (``projected``). The stiffness map runs compiled
+(numba) at the estimator's rate.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
-from scipy.linalg import lapack
 
 from teleimp_sim.errors import ConfigError
 from teleimp_sim.math.rotations import rot_x, rot_y, rot_z
@@ -42,7 +43,85 @@ from teleimp_sim.teleop.observation import MappingState
 FloatArray = NDArray[np.float64]
 _MODES = ("gain", "range", "fixed")
 _EYE3 = np.eye(3)
-_dsyevd = lapack.dsyevd  # LAPACK's symmetric eigensolver, without numpy's wrapper (3x3: fast)
+# the compiled map's parameter vector: (gain, human lo, human hi, robot lo, robot hi, fixed)
+_N_PRM = 6
+
+
+@njit(cache=True, nogil=True)
+def _map_block(K: np.ndarray, mode: int, prm: np.ndarray, out: np.ndarray) -> bool:
+    """:meth:`StiffnessMap.map` of one 3x3 block into ``out`` (compiled); returns projected.
+
+    ``mode``: the index in ``_MODES``. The symmetric part's eigenvalues are mapped with the
+    eigenvectors kept; when none is clipped the map is affine in K and needs no
+    eigendecomposition."""
+    gain, h_lo, h_hi, r_lo, r_hi, fixed = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
+    if mode == 2:
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = fixed if i == j else 0.0
+        return False
+    S = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = 0.5 * (K[i, j] + K[j, i])
+    w, V = np.linalg.eigh(S)  # ascending eigenvalues, eigenvectors in the columns of V
+    lo, hi = w[0], w[2]
+    if mode == 0 and r_lo <= gain * lo and gain * hi <= r_hi:
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = gain * S[i, j]  # no eigenvalue clipped: the map is linear
+        return False
+    slope = (r_hi - r_lo) / (h_hi - h_lo)
+    if mode == 1 and h_lo <= lo and hi <= h_hi:
+        for i in range(3):  # no eigenvalue clipped: affine in K
+            for j in range(3):
+                out[i, j] = slope * S[i, j] + ((r_lo - slope * h_lo) if i == j else 0.0)
+        return False
+    k = np.empty(3)
+    for i in range(3):
+        x = w[i] if w[i] > 0.0 else 0.0
+        x = gain * x if mode == 0 else r_lo + (x - h_lo) * slope
+        k[i] = min(max(x, r_lo), r_hi)
+    M = (V * k) @ V.T
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = 0.5 * (M[i, j] + M[j, i])
+    return lo <= 0.0
+
+
+@njit(cache=True, nogil=True)
+def _map_stiffness(
+    K_b: np.ndarray,
+    R: np.ndarray,
+    identity: bool,
+    t_mode: int,
+    t_prm: np.ndarray,
+    r_mode: int,
+    r_prm: np.ndarray,
+    out: np.ndarray,
+) -> bool:
+    """:meth:`MasterSlaveMapping.stiffness` (compiled): each block rotated into {s}
+    (``R K R^T``) and mapped; the coupling blocks dropped. Returns projected."""
+    blk = np.empty((3, 3))
+    res = np.empty((3, 3))
+    projected = False
+    for b in range(2):
+        o = 3 * b
+        if b == 1 and r_mode == 2:  # the estimate's rotational block is not used
+            blk[:, :] = 0.0
+        elif identity:
+            blk[:, :] = K_b[o : o + 3, o : o + 3]
+        else:
+            blk[:, :] = R @ np.ascontiguousarray(K_b[o : o + 3, o : o + 3]) @ R.T
+        if b == 0:
+            projected |= _map_block(blk, t_mode, t_prm, res)
+        else:
+            projected |= _map_block(blk, r_mode, r_prm, res)
+        for i in range(3):
+            for j in range(3):
+                out[o + i, o + j] = res[i, j]
+                out[o + i, 3 - o + j] = 0.0
+    return projected
 
 
 @dataclass(frozen=True)
@@ -92,6 +171,9 @@ class StiffnessMap:
                     file=self.source,
                     field=f"{where}.{key}",
                 )
+        prm = np.array([self.gain, *self.human_range, *self.robot_range, self.fixed], float)
+        object.__setattr__(self, "_mode_id", _MODES.index(self.mode))
+        object.__setattr__(self, "_prm", prm)
 
     def eigenvalues(self, k_h: FloatArray) -> FloatArray:
         """Robot eigenvalues for human eigenvalues ``k_h`` [N/m or N m/rad]."""
@@ -106,58 +188,9 @@ class StiffnessMap:
 
     def map(self, K: FloatArray) -> tuple[FloatArray, bool]:
         """Map one 3x3 block; returns (SPD block, projected?)."""
-        if self.mode == "fixed":
-            return self.fixed * _EYE3, False
-        S = 0.5 * (K + K.T)
-        w, V, _ = _dsyevd(S)  # ascending eigenvalues, eigenvectors in the columns of V
-        lo, _, hi = w.tolist()
-        r_lo, r_hi = self.robot_range
-        if self.mode == "gain" and r_lo <= self.gain * lo and self.gain * hi <= r_hi:
-            return self.gain * S, False  # no eigenvalue clipped: the map is linear
-        h_lo, h_hi = self.human_range
-        if self.mode == "range" and h_lo <= lo and hi <= h_hi:
-            scale = (r_hi - r_lo) / (h_hi - h_lo)  # no eigenvalue clipped: affine in K
-            return scale * S + (r_lo - scale * h_lo) * _EYE3, False
-        projected = lo <= 0.0
-        w = self._eigenvalue_list(w.tolist())
-        out = (V * w).dot(V.T)
-        return 0.5 * (out + out.T), projected
-
-    def _eigenvalue_list(self, k_h: list[float]) -> list[float]:
-        """:meth:`eigenvalues` of ``max(k_h, 0)`` on plain floats (the same arithmetic)."""
-        r_lo, r_hi = self.robot_range
-        k_h = [k if k > 0.0 else 0.0 for k in k_h]
-        if self.mode == "gain":
-            k = [self.gain * x for x in k_h]
-        else:
-            h_lo, h_hi = self.human_range
-            slope = (r_hi - r_lo) / (h_hi - h_lo)
-            k = [r_lo + (x - h_lo) * slope for x in k_h]
-        return [min(max(x, r_lo), r_hi) for x in k]
-
-
-def _eigenvalue_range(S: FloatArray) -> tuple[float, float]:
-    """Smallest and largest eigenvalue of a symmetric 3x3 matrix, in closed form (Smith 1961).
-
-    Plain floats: a few microseconds, against about ten for ``numpy.linalg.eigh``.
-    """
-    a, b, c = float(S[0, 0]), float(S[1, 1]), float(S[2, 2])
-    d, e, f = float(S[0, 1]), float(S[0, 2]), float(S[1, 2])
-    p1 = d * d + e * e + f * f
-    q = (a + b + c) / 3.0
-    p2 = (a - q) ** 2 + (b - q) ** 2 + (c - q) ** 2 + 2.0 * p1
-    if p2 <= 1e-30 * max(q * q, 1e-300):
-        return q, q
-    p = math.sqrt(p2 / 6.0)
-    # det((S - q I) / p) / 2, clipped to [-1, 1] against rounding
-    ba, bb, bc = (a - q) / p, (b - q) / p, (c - q) / p
-    bd, be, bf = d / p, e / p, f / p
-    r = 0.5 * (ba * (bb * bc - bf * bf) - bd * (bd * bc - bf * be) + be * (bd * bf - bb * be))
-    r = min(max(r, -1.0), 1.0)
-    phi = math.acos(r) / 3.0
-    top = q + 2.0 * p * math.cos(phi)
-    bottom = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
-    return bottom, top
+        out = np.empty((3, 3))
+        projected = _map_block(np.ascontiguousarray(K, dtype=float), self._mode_id, self._prm, out)
+        return out, projected
 
 
 def _default_rotation_map() -> StiffnessMap:
@@ -332,20 +365,16 @@ class MasterSlaveMapping:
         if K_b.shape != (6, 6) or not (math.isfinite(np.vdot(K_b, K_b)) or np.isfinite(K_b).all()):
             raise ConfigError(f"stiffness must be a finite 6x6 matrix, got shape {K_b.shape}")
         cfg = self.config
-        R = cfg.R_sb
-        RT = R.T
         if self._R_of is not cfg:  # whether R_sb is the identity, once per configuration
-            self._R_identity, self._R_of = bool(np.array_equal(R, _EYE3)), cfg
-        K_s = np.zeros((6, 6))
-        K_t = K_b[:3, :3] if self._R_identity else R.dot(K_b[:3, :3]).dot(RT)
-        K_s[:3, :3], p_t = cfg.translation.map(K_t)
-        if cfg.rotation.mode == "fixed":  # the estimate's rotational block is not used
-            K_s[3:, 3:], p_r = cfg.rotation.map(_EYE3)
-        else:
-            K_r = K_b[3:, 3:] if self._R_identity else R.dot(K_b[3:, 3:]).dot(RT)
-            K_s[3:, 3:], p_r = cfg.rotation.map(K_r)
+            self._R_identity, self._R_of = bool(np.array_equal(cfg.R_sb, _EYE3)), cfg
+        t, r = cfg.translation, cfg.rotation
+        K_s = np.empty((6, 6))
+        projected = _map_stiffness(
+            np.ascontiguousarray(K_b), cfg.R_sb, self._R_identity, t._mode_id, t._prm,
+            r._mode_id, r._prm, K_s,
+        )  # fmt: skip
         # each block is V diag(w) V^T with w >= robot_range lo > 0 (or fixed > 0): SPD
-        return K_s, p_t or p_r
+        return K_s, projected
 
     def reference(
         self, t: float, p_b_hand: FloatArray, R_b_hand: FloatArray, K_b: FloatArray
