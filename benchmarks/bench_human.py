@@ -11,7 +11,10 @@ markers and EMG synthesis once per 200 Hz tick. Items:
   intent held / moving along a 5 cm circle in 4 s (a posture solve at 25 Hz);
 * ``subject_moving``: ``cns_moving`` plus the subject's sensors as the closed loop runs them
   (``MarkerSynth.frame_from_data`` at 200 Hz; ``EMGSynth.ramp`` blocks of 7 samples at
-  1400 Hz, the electrodes' activations ramping from the last block's to the muscles' now).
+  1400 Hz, the electrodes' activations ramping from the last block's to the muscles' now);
+* ``subject_moving_fast``: the same work through the one-call entry points: ``CNS.drive``
+  (proprioception, update and apply_command in one) and ``EMGSynth.follow`` (levels and
+  ramp in one).
 
 Ratios: ``added_over_muscled`` = item / muscled_bare - 1 (what the CNS and sensors add to the
 arm's own step, the issue's 50 % budget), and ``added_over_skeleton`` = item / skeleton_bare - 1
@@ -86,6 +89,7 @@ class Items:
         act = self.index.act_adr
         self.bic = [int(act[names.index(n)]) for n in BICEPS]
         self.tri = [int(act[names.index(n)]) for n in TRICEPS]
+        self.heads = np.array(self.bic + self.tri, dtype=np.int64)
 
     def _reset(self) -> None:
         d = self.data
@@ -126,6 +130,16 @@ class Items:
                 level = new
             mujoco.mj_step(m, d, nstep=DIVISOR)
 
+    def _driven_fast(self, intents: list[Intent]) -> None:
+        self._reset()
+        m, d, cns, heads = self.model, self.data, self.cns, self.heads
+        for k, intent in enumerate(intents):
+            t = k / 200.0
+            cns.drive(t, intent, m, d)
+            self.markers.frame_from_data(t + 1e-9, self.reader, d)
+            self.emg.follow(d.act, heads, DIVISOR)
+            mujoco.mj_step(m, d, nstep=DIVISOR)
+
     def cns_still(self) -> None:
         self._driven(self.still, sensors=False)
 
@@ -135,10 +149,20 @@ class Items:
     def subject_moving(self) -> None:
         self._driven(self.moving, sensors=True)
 
+    def subject_moving_fast(self) -> None:
+        self._driven_fast(self.moving)
+
 
 def main() -> None:
     items = Items()
-    names = ["skeleton_bare", "muscled_bare", "cns_still", "cns_moving", "subject_moving"]
+    names = [
+        "skeleton_bare",
+        "muscled_bare",
+        "cns_still",
+        "cns_moving",
+        "subject_moving",
+        "subject_moving_fast",
+    ]
     best = dict.fromkeys(names, np.inf)
     for _ in range(REPEATS):
         for name in names:
@@ -149,10 +173,10 @@ def main() -> None:
             best[name] = min(best[name], dt)
     over_muscled = {n: best[n] / best["muscled_bare"] - 1.0 for n in names}
     over_skeleton = {n: best[n] / best["skeleton_bare"] - 1.0 for n in names}
-    print(f"{'item':16s} {'us/tick':>9s} {'+% muscled':>11s} {'+% skeleton':>12s}")
+    print(f"{'item':20s} {'us/tick':>9s} {'+% muscled':>11s} {'+% skeleton':>12s}")
     for n in names:
         print(
-            f"{n:16s} {best[n]:9.2f} {100 * over_muscled[n]:10.0f}% {100 * over_skeleton[n]:11.0f}%"
+            f"{n:20s} {best[n]:9.2f} {100 * over_muscled[n]:10.0f}% {100 * over_skeleton[n]:11.0f}%"
         )
     solves = items.cns.n_solves
     out = {

@@ -377,6 +377,7 @@ def cns_tick(
     S: np.ndarray,
     length: np.ndarray,
     velocity: np.ndarray,
+    ids: np.ndarray,
     reflex: bool,
     line: np.ndarray,
     gains: np.ndarray,
@@ -384,16 +385,20 @@ def cns_tick(
     lag: int,
     tremor: np.ndarray,
     out: np.ndarray,
+    ctrl: np.ndarray,
+    gainprm: np.ndarray,
 ) -> int:  # pragma: no cover - compiled
     """One CNS tick: ``out = [u; a; l_ref; gain0]`` (4, n); returns the reflex's new sample
     count.
 
     The command ``[a; gain0; l_ref] = X + S dt`` when ``moving`` (``dt`` [s] since the last
     posture solve), else ``X``. With ``reflex``, the sample
-    ``(length - l_ref) g_l + g_v velocity`` (``gains = [g_l; g_v]``, lengths [m], velocities
-    [m/s]) is pushed into slot ``k % len(line)`` of the delay line, and the slot ``lag``
-    samples older (zero until ``k + 1 > lag``) is the reflex excitation; ``u = a + reflex``,
-    plus ``a tremor`` when ``tremor`` (n,) is given (empty: no tremor).
+    ``(length[ids] - l_ref) g_l + g_v velocity[ids]`` (``gains = [g_l; g_v]``, lengths [m],
+    velocities [m/s]) is pushed into slot ``k % len(line)`` of the delay line, and the slot
+    ``lag`` samples older (zero until ``k + 1 > lag``) is the reflex excitation;
+    ``u = a + reflex``, plus ``a tremor`` when ``tremor`` (n,) is given (empty: no tremor).
+    When ``ctrl`` is not empty the command is also applied as ``command.apply_command`` does:
+    ``ctrl[ids] = u`` and ``gainprm[ids, 0] = gain0``.
     """
     n = X.shape[1]
     a, l_ref, gain0 = out[1], out[2], out[3]
@@ -412,9 +417,9 @@ def cns_tick(
         size = line.shape[0]
         row = line[k % size]
         for m in range(n):
-            v = length[m] - l_ref[m]
+            v = length[ids[m]] - l_ref[m]
             v *= gains[0, m]
-            row[m] = v + gains[1, m] * velocity[m]
+            row[m] = v + gains[1, m] * velocity[ids[m]]
         k += 1
         if k <= lag:
             for m in range(n):
@@ -429,4 +434,8 @@ def cns_tick(
     if tremor.shape[0] == n:
         for m in range(n):
             u[m] = u[m] + a[m] * tremor[m]
+    if ctrl.shape[0] > 0:
+        for m in range(n):
+            ctrl[ids[m]] = u[m]
+            gainprm[ids[m], 0] = gain0[m]
     return k

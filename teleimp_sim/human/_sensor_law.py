@@ -51,7 +51,13 @@ CF_BOUND_W = 4  # largest |unit band noise| in the buffer
 CF_BOUND_F = 5  # largest |floor noise| in the buffer [V]
 CF_MODULATE = 6  # 1: the raw signal is amplitude x band noise (0: a motor-unit pool's)
 CF_CLIP = 7  # 1: clip here when the bound says a sample may reach the range (no faults)
-N_CF = 8
+CF_LAST_B = 8  # biceps electrode level of the last sample emitted (or of the reset) [-]
+CF_LAST_T = 9  # triceps electrode level of the last sample emitted [-]
+N_CF = 10
+
+# emg_follow's status
+OK = 0
+BAD_LEVEL = 1  # the heads' electrode level is outside [0, 1] (or NaN): nothing was emitted
 
 # emg_emit's modes: how ``levels`` gives the block's electrode activations
 PER_SAMPLE = 0  # levels (n, 2), one row per sample
@@ -165,7 +171,8 @@ def emg_emit(
     ``cf[CF_AMP_B]``, ``cf[CF_AMP_T]``; a ramp interpolates the amplitudes,
     ``(1 - (k + 1) / n) A e_start + (k + 1) / n A e_end`` for sample k) go into the delay line
     at ``st[ST_WP]`` (the pending ``st[ST_DELAY]`` samples moved to the front when the line is
-    full); the samples are the amplitudes ``st[ST_DELAY]`` samples older times the unit band
+    full; the last sample's levels are kept in ``cf[CF_LAST_B]``, ``cf[CF_LAST_T]``); the
+    samples are the amplitudes ``st[ST_DELAY]`` samples older times the unit band
     noise ``w`` plus the floor ``f`` (both read at ``st[ST_POS]``, which the caller keeps
     filled), clipped at +- ``cf[CF_RANGE]`` when ``cf[CF_CLIP]`` and the bound
     ``amp_max max|w| + max|f|`` reaches it. Without ``cf[CF_MODULATE]`` only the line and the
@@ -202,6 +209,9 @@ def emg_emit(
             line[wp + k, 1] = at
             top = max(top, ab, at)
     cf[CF_AMP_MAX] = top
+    last = 0 if mode == HELD else (1 if mode == RAMP else n - 1)
+    cf[CF_LAST_B] = levels[last, 0]
+    cf[CF_LAST_T] = levels[last, 1]
     st[ST_WP] = wp + n
     i = st[ST_POS]
     st[ST_POS] = i + n
@@ -217,3 +227,37 @@ def emg_emit(
             for c in range(2):
                 x = out[k, c]
                 out[k, c] = min(max(x, -r), r)
+
+
+@njit(cache=True, nogil=True)
+def emg_follow(
+    act: np.ndarray,
+    heads: np.ndarray,
+    weights: np.ndarray,
+    line: np.ndarray,
+    st: np.ndarray,
+    cf: np.ndarray,
+    w: np.ndarray,
+    f: np.ndarray,
+    n: int,
+    out: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """The next ``n`` samples [V] into ``out`` (n, 2), the electrodes' levels ramping from
+    those of the last sample (``cf[CF_LAST_B]``, ``cf[CF_LAST_T]``) to the weighted means of
+    the heads' activations now: ``e_b = w0 act[h0] + w1 act[h1]``,
+    ``e_t = w2 act[h2] + w3 act[h3] + w4 act[h4]`` (``heads`` = addresses in ``act`` of the
+    biceps long and short, triceps long, lateral and medial heads; ``weights`` normalized per
+    electrode); then :func:`emg_emit` in mode :data:`RAMP`. Returns :data:`BAD_LEVEL` (and
+    emits nothing) if a level is outside [0, 1] or NaN.
+    """
+    eb = weights[0] * act[heads[0]] + weights[1] * act[heads[1]]
+    et = weights[2] * act[heads[2]] + weights[3] * act[heads[3]] + weights[4] * act[heads[4]]
+    if not (0.0 <= eb <= 1.0 and 0.0 <= et <= 1.0):  # NaN fails every comparison
+        return BAD_LEVEL
+    levels = np.empty((2, 2))
+    levels[0, 0] = cf[CF_LAST_B]
+    levels[0, 1] = cf[CF_LAST_T]
+    levels[1, 0] = eb
+    levels[1, 1] = et
+    emg_emit(line, st, cf, w, f, levels, RAMP, n, out)
+    return OK

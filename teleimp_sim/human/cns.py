@@ -51,6 +51,7 @@ from teleimp_sim.human.statics import solve_nonnegative_nnls
 FloatArray = NDArray[np.float64]
 _max = np.maximum.reduce  # ndarray.max without its Python-level wrapper
 _NO_TREMOR = np.zeros(0)  # cns_tick's "no tremor this tick"
+_NO_CTRL, _NO_GAINPRM = np.zeros(0), np.zeros((0, 10))  # cns_tick's "do not apply"
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,9 @@ class CNS:
         self._tenJ_map = np.stack([index.tenJ_src, index.tenJ_dst]).astype(np.int64)
         self._work = np.zeros((law.N_WORK, max(n, 7)))
         self._free = np.ones(n, dtype=np.bool_)  # units above a_min (the warm start)
+        self._units = np.arange(n, dtype=np.int64)  # update's sensed arrays: one per unit
+        self._act_ids = index.actuator_ids.astype(np.int64)  # drive's: the actuators'
+        self._bound: tuple | None = None  # drive's (data, model) and views of data
         self._bias = np.zeros(model.nv)
         self._bind_views()
         self.reflex = StretchReflex(c.reflex, l_opt, f_max, self.dt)
@@ -213,6 +217,11 @@ class CNS:
         """Views of the private data's arrays (MjData allocates them once)."""
         self._ten_length = self._d.ten_length
         self._ten_J = self._d.ten_J
+
+    def __getstate__(self) -> dict:
+        """Copies (copy.deepcopy, pickle) leave the simulation's data :meth:`drive` was bound
+        to behind (they bind to the data they are given anew)."""
+        return {**self.__dict__, "_bound": None}
 
     def __setstate__(self, state: dict) -> None:
         """Copies (copy.deepcopy, pickle) view their own private data."""
@@ -340,8 +349,29 @@ class CNS:
         Every ``rate_hz / posture_rate_hz`` calls the posture is re-solved if the intent moved
         beyond the resolve tolerances of :class:`CNSConfig` (and once more when it stopped);
         in between, a moving command is extrapolated linearly; the reflex and tremor act at
-        every call.
+        every call (:func:`_cns_law.cns_tick`).
         """
+        self._plan(t, intent)
+        return self._tick(
+            t, sense.muscle_length, sense.muscle_velocity, self._units, _NO_CTRL, _NO_GAINPRM
+        )
+
+    def drive(
+        self, t: float, intent: Intent, model: mujoco.MjModel, data: mujoco.MjData
+    ) -> MuscleCommand:
+        """``apply_command(model, data, update(t, intent, proprioception(data, index)),
+        index)`` in one compiled call (the loop's fast path): the sensed unit lengths and
+        velocities are read from ``data``, the command is written into ``data.ctrl`` and
+        ``model.actuator_gainprm``, and returned. ``model`` and ``data`` are the simulation's
+        (this CNS's index addresses the human in them); nothing else of them is touched."""
+        self._plan(t, intent)
+        if self._bound is None or self._bound[0] is not data or self._bound[1] is not model:
+            self._bound = (data, model, data.actuator_length, data.actuator_velocity, data.ctrl)
+        _, _, length, velocity, ctrl = self._bound
+        return self._tick(t, length, velocity, self._act_ids, ctrl, model.actuator_gainprm)
+
+    def _plan(self, t: float, intent: Intent) -> None:
+        """The posture slots of :meth:`update`: re-solve when the intent moved or stopped."""
         calls = self._calls
         if calls % self._every == 0:
             if self._changed(intent):
@@ -349,13 +379,22 @@ class CNS:
             elif self._moving:  # the intent stopped: settle without feed-forward
                 self._solve_intent(t, intent, still=True)
         self._calls = calls + 1
+
+    def _tick(
+        self,
+        t: float,
+        length: FloatArray,
+        velocity: FloatArray,
+        ids: NDArray[np.int64],
+        ctrl: FloatArray,
+        gainprm: FloatArray,
+    ) -> MuscleCommand:
         out = np.empty((4, self._n))
         rx = self.reflex
         rx._k = law.cns_tick(
-            t - self._t_solved, self._moving, self._X, self._S,
-            sense.muscle_length, sense.muscle_velocity,
+            t - self._t_solved, self._moving, self._X, self._S, length, velocity, ids,
             self._reflex_on, rx._buf, rx._gains, rx._k, rx.lag,
-            self.tremor.sample() if self._tremor_on else _NO_TREMOR, out,
+            self.tremor.sample() if self._tremor_on else _NO_TREMOR, out, ctrl, gainprm,
         )  # fmt: skip
         u, a, l_ref, gain0 = out
         # no clipping here: MuJoCo clamps ctrl to the actuators' ctrlrange [0, 1]

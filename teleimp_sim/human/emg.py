@@ -209,6 +209,7 @@ class EMGSynth:
         wt = np.asarray(cfg.triceps_weights, dtype=float)
         self._wb, self._wt = wb / wb.sum(), wt / wt.sum()
         self._w_heads = (tuple(self._wb.tolist()), tuple(self._wt.tolist()))
+        self._w_all = np.concatenate([self._wb, self._wt])  # follow's head weights
         self._delay = round(cfg.emd_s * cfg.fs_hz)
         self._pool = (
             None
@@ -251,6 +252,7 @@ class EMGSynth:
         st, cf = self._st, self._cf
         st[law.ST_WP] = self._delay
         cf[law.CF_AMP_MAX] = float(np.max(e * self._amp))
+        cf[law.CF_LAST_B], cf[law.CF_LAST_T] = e
         self._zi = np.zeros((self._sos.shape[0], 2, 2))
         self._w = np.zeros((0, 2))
         self._f = np.zeros((0, 2))
@@ -351,6 +353,50 @@ class EMGSynth:
         E[1, 0] = b1
         E[1, 1] = t1
         return self._emit(E, law.RAMP, n)
+
+    def follow(
+        self, act: NDArray[np.float64], heads: NDArray[np.int64], n: int
+    ) -> NDArray[np.float64]:
+        """The next ``n`` raw samples [V], (n, 2), with the electrodes' activations ramping
+        linearly from those of the last sample emitted (or of :meth:`reset`) to the weighted
+        means of the heads' activations now: ``ramp(last, levels(...), n)`` in one compiled
+        call (the loop's fast path).
+
+        Args:
+            act: activations [-], e.g. ``MjData.act`` (float64, C-contiguous).
+            heads: addresses in ``act`` of the heads of :data:`ELECTRODE_MUSCLES`, in order
+                (biceps long, short; triceps long, lateral, medial), shape (5,), int64.
+            n: number of samples, an integer in 1..4096.
+        """
+        if not ((type(n) is int or isinstance(n, np.integer)) and 0 < n <= _LINE):
+            raise EMGError(f"the number of samples n must be an integer in 1..{_LINE}, got {n!r}")
+        if self._pool is not None or self._faults:  # the general path
+            return self.ramp(self.last_levels, self._head_levels(act, heads), n)
+        st = self._st
+        if st[law.ST_POS] + n > self._w.shape[0]:
+            self._generate(n)
+        x = np.empty((n, 2))
+        status = law.emg_follow(
+            act, heads, self._w_all, self._line, st, self._cf, self._w, self._f, n, x
+        )
+        if status != law.OK:
+            e = np.array(self._head_levels(act, heads))
+            self._check(e, "electrode activations")
+            raise EMGError(f"electrode activations must lie in [0, 1], got {e}")
+        self._n += n
+        return x
+
+    @property
+    def last_levels(self) -> tuple[float, float]:
+        """Electrode levels (biceps, triceps) [-] of the last sample emitted, or of the reset."""
+        cf = self._cf
+        return float(cf[law.CF_LAST_B]), float(cf[law.CF_LAST_T])
+
+    def _head_levels(
+        self, act: NDArray[np.float64], heads: NDArray[np.int64]
+    ) -> tuple[float, float]:
+        h = np.asarray(act)[heads].tolist()
+        return self.levels(h[:2], h[2:])
 
     def _held(self, hb: list[float], ht: list[float], n: int) -> NDArray[np.float64]:
         """The hot path: head activations held over a block of n <= _LINE samples."""
