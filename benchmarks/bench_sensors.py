@@ -7,7 +7,9 @@ processed once per 200 Hz reference tick in blocks of 7 samples, output at 700 H
   ``models/human_arm_muscled.xml`` when it exists);
 * markers: ``MarkerSynth.frame_from_data`` (reads the sites, 2 % burst dropouts), every
   7 ticks;
-* EMG synthesis: ``EMGSynth.block`` of 7 samples, every 7 ticks;
+* EMG synthesis: ``EMGSynth.block`` of 7 samples, every 7 ticks; and as the closed loop makes
+  it, the electrodes' levels of the heads' activations (``EMGSynth.levels``) ramped over the
+  block (``EMGSynth.ramp``), or both in one call (``EMGSynth.follow``);
 * EMG processing: ``EMGProcessor.process`` of that block, every 7 ticks;
 * the same EMG pair called less often (blocks of 14 and 28 samples), to show how the cost
   depends on the call rate.
@@ -90,6 +92,23 @@ def main() -> dict:
         for _ in range(TICKS // block):
             synth.block(heads_b, heads_t, block)
 
+    act = np.zeros(21)  # the muscles' activations, heads at the addresses `heads`
+    heads = np.array([0, 1, 2, 3, 4], dtype=np.int64)
+
+    def run_ramp() -> None:
+        level = synth.last_levels
+        for k in range(n_ref):
+            act[:5] = (0.3, 0.25, 0.2, 0.2, 0.1) if k % 2 else (0.31, 0.26, 0.21, 0.19, 0.11)
+            a = act.tolist()
+            new = synth.levels([a[0], a[1]], [a[2], a[3], a[4]])
+            synth.ramp(level, new, DIVISOR)
+            level = new
+
+    def run_follow() -> None:
+        for k in range(n_ref):
+            act[:5] = (0.3, 0.25, 0.2, 0.2, 0.1) if k % 2 else (0.31, 0.26, 0.21, 0.19, 0.11)
+            synth.follow(act, heads, DIVISOR)
+
     raws = {k: synth.block(heads_b, heads_t, k) for k in (7, 14, 28)}
 
     def run_process(block: int = DIVISOR) -> None:
@@ -108,6 +127,8 @@ def main() -> dict:
         "bare_mj_step": _stepper(arm_path),
         "markers_200hz": run_markers,
         "emg_synthesis_7": run_synth,
+        "emg_ramp_7": run_ramp,
+        "emg_follow_7": run_follow,
         "emg_processing_7": run_process,
         "all_sensors_7": run_all,
         "emg_synthesis_14": lambda: run_synth(14),

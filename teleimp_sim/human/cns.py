@@ -25,9 +25,15 @@ The biceps and triceps heads keep to the co-contraction pattern ten times more f
 other units (``pair_weight``): the pair an operator co-contracts voluntarily and the paper's sEMG
 pair, so their activations (and the sEMG made from them) follow c.
 
-The CNS never touches the simulated ``MjModel``/``MjData``: :meth:`CNS.update` takes the
+The CNS never steps or owns the simulated ``MjModel``/``MjData``: :meth:`CNS.update` takes the
 sensed arrays and returns a :class:`~teleimp_sim.human.command.MuscleCommand`, which the loop
-applies with :func:`~teleimp_sim.human.command.apply_command`.
+applies with :func:`~teleimp_sim.human.command.apply_command`; :meth:`CNS.drive` does the
+three (proprioception, update, apply) in one compiled call on the data the loop hands it.
+
+The per-tick arithmetic (the command's extrapolation, the reflex, the tremor modulation), the
+inverse kinematics and the posture solve are compiled with numba (:mod:`._cns_law`); the
+internal model's kinematics, tendons and gravity are MuJoCo's (``mj_kinematics``,
+``mj_comPos``, ``mj_tendon``, ``mj_rne`` on the private ``MjData``).
 """
 
 from __future__ import annotations
@@ -365,10 +371,14 @@ class CNS:
         ``model.actuator_gainprm``, and returned. ``model`` and ``data`` are the simulation's
         (this CNS's index addresses the human in them); nothing else of them is touched."""
         self._plan(t, intent)
-        if self._bound is None or self._bound[0] is not data or self._bound[1] is not model:
-            self._bound = (data, model, data.actuator_length, data.actuator_velocity, data.ctrl)
-        _, _, length, velocity, ctrl = self._bound
-        return self._tick(t, length, velocity, self._act_ids, ctrl, model.actuator_gainprm)
+        b = self._bound
+        if b is None or b[0] is not data or b[1] is not model:
+            # MjData and MjModel allocate their arrays once: views stay valid
+            b = self._bound = (
+                data, model, data.actuator_length, data.actuator_velocity, data.ctrl,
+                model.actuator_gainprm,
+            )  # fmt: skip
+        return self._tick(t, b[2], b[3], self._act_ids, b[4], b[5])
 
     def _plan(self, t: float, intent: Intent) -> None:
         """The posture slots of :meth:`update`: re-solve when the intent moved or stopped."""

@@ -13,10 +13,13 @@ RMS at full activation, ``g`` the subject's electrode gain (``Subject.emg_gain``
 electrode's own gain, and ``floor`` the white noise floor of electrode and amplifier. The
 amplifier clips at its range. The RMS of ``x`` is therefore ``g A_mvc e`` over the floor.
 
-The loop calls :meth:`EMGSynth.block` once per reference tick with the current head
-activations and the number of physics ticks since the last call; the noise is generated in
-fixed chunks with the filter state carried over, so the output does not depend on how the
-stream is cut into blocks, and a block costs a few array operations.
+The loop asks for one block per reference tick, the number of physics ticks since the last
+call, with the electrodes' levels ramping from the last block's to the heads' now
+(:meth:`EMGSynth.ramp`, or :meth:`EMGSynth.follow` from the activations directly;
+:meth:`EMGSynth.block` holds head activations over the block). The noise is generated with
+the run's ``numpy.random.Generator`` in fixed chunks with the filter state carried over, so
+the output does not depend on how the stream is cut into blocks; a block is one compiled call
+(:func:`teleimp_sim.human._sensor_law.emg_emit`: delay line, modulation, floor, clipping).
 
 Electrode faults (for testing the estimator's fault detection) are injected with
 :class:`EMGFault`: ``saturation`` (an overdriven amplifier clipping at its range), ``dead``
