@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba import types as nt
 
 # bits of the status that estimate_frame returns (the first four index EstimateFlags)
 HELD = 1  # a marker is missing: q and the shoulder position held
@@ -511,12 +512,12 @@ def stiffness(
     return flags
 
 
-# the one signature (C-contiguous float64 arrays): other arguments raise TypeError, never
-# compile a new specialization inside the loop
-_FRAME_SIGNATURE = (
-    "int64(f8[::1], f8[::1], f8[::1], f8[:, ::1], f8, f8[::1], f8[:, :, ::1], f8[:, ::1], "
-    "f8[::1], f8[:, ::1])"
-)
+# the one signature (C-contiguous float64 arrays, the markers possibly read-only): other
+# arguments raise TypeError, never compile a new specialization inside the loop
+_RO1 = nt.Array(nt.float64, 1, "C", readonly=True)
+_RO2 = nt.Array(nt.float64, 2, "C", readonly=True)
+_F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
+_FRAME_SIGNATURE = nt.int64(_RO1, _RO1, _RO1, _RO2, nt.float64, _F1, _F3, _F2, _F1, _F2)
 
 
 @njit(_FRAME_SIGNATURE, cache=True, nogil=True, error_model="numpy")

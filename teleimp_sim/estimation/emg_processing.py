@@ -30,7 +30,9 @@ samples), the output carries ``valid = False``, NaN values and the electrode and
 ``faults``; :attr:`EMGProcessor.fault_log` keeps every onset.
 
 The block filters are exact linear recursions written as one "lifted" matrix per block length,
-so a block costs two small matrix products instead of per-sample Python work.
+so a block costs two small matrix products instead of per-sample Python work; the products, the
+rectification, the maxima the fault detection reads and the normalization are one compiled call
+(:func:`teleimp_sim.estimation._emg_compiled.emg_chunk`).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import scipy.signal as sps
 from numpy.typing import NDArray
 
 from teleimp_sim.errors import CalibrationError, ConfigError, EMGError
+from teleimp_sim.estimation import _emg_compiled as _ec
 
 EMG_CHANNELS: tuple[str, str] = ("biceps", "triceps")
 """Column order of every raw and processed EMG array: biceps brachii, triceps brachii."""
@@ -52,7 +55,8 @@ _MAINS_Q = 2.0  # quality factor of the mains resonator (25 Hz wide at 50 Hz: fa
 _DETECT_HZ = 20.0  # poles of the fast envelopes that detect flat lines and mains [Hz]
 _RINGING = 0.9  # a mains envelope shrinking faster than this per block is ringing
 _DETECT_SETTLE_S = 0.05  # after a reset, time before the fast envelopes are trusted [s]
-_amax = np.maximum.reduce  # ndarray.max without its Python-level wrapper
+_empty = np.empty
+_emg_chunk = _ec.emg_chunk
 
 
 @dataclass(frozen=True)
@@ -367,8 +371,9 @@ class EMGProcessor:
     def reset(self, t0: float = 0.0) -> None:
         """Zero the filter state; the next sample is sample 0, taken at ``t0`` [s]."""
         self.t0 = float(t0)
-        self._s1 = np.zeros((self._ns1, 2))
+        self._s1 = np.zeros((self._ns1, 2))  # updated in place by the compiled chunk
         self._s2 = np.zeros((self._ns2, 2))
+        self._out = np.zeros(_ec.N_OUT)
         self._j = 0  # index of the next raw sample
         self._bad_until = self._warmup_n - 1  # last raw sample whose output is invalid
         self._mains_since = -1  # first sample of the current mains excess, -1 if none
@@ -510,14 +515,15 @@ class EMGProcessor:
         cached = self._cache.get((n, j0 % self.decimation))
         M1, M2, rows, all_valid, first = cached or self._matrices(n, j0 % self.decimation)
         m = rows.shape[0]
-        w = np.dot(M1, np.concatenate((self._s1, x)))
-        self._s1 = w[4 * n :]
-        a = np.abs(w[: 4 * n])
-        (peak_b, peak_t), (step_b, step_t) = _amax(a[2 * n :].reshape(2, n, 2), 1).tolist()
-        v = np.dot(M2, np.concatenate((self._s2, a[: 2 * n])))
-        self._s2 = v[m:]
-        p = v[:m]  # a view: the state rows after it stay untouched
-        np.multiply(p, self._inv_mvc, out=p)
+        # the two lifted stages, the maxima and the normalization in one compiled call
+        p = _empty((m, 2))
+        out = self._out
+        try:
+            _emg_chunk(M1, M2, self._s1, self._s2, x, self._inv_mvc, p, out)
+        except TypeError:  # x not C-contiguous float64
+            x = np.ascontiguousarray(x, dtype=float)
+            _emg_chunk(M1, M2, self._s1, self._s2, x, self._inv_mvc, p, out)
+        peak_b, peak_t, step_b, step_t, band_b, band_t, mains_b, mains_t = out.tolist()
         j_end = j0 + n - 1
         self._j = j0 + n
         t = self.t0 + (j0 + first) / self.input_hz
@@ -527,7 +533,6 @@ class EMGProcessor:
         self._flat_b = self._flat_b + n if step_b <= flat else 0
         self._flat_t = self._flat_t + n if step_t <= flat else 0
         bad = bad or self._flat_b >= self._flat_hold_n or self._flat_t >= self._flat_hold_n
-        (band_b, band_t), (mains_b, mains_t) = v[m + 3 :: 2].tolist()
         if self._check_amplitude:
             bad = bad or band_b > self._max_band_b or band_t > self._max_band_t
         if j_end >= self._detect_from:

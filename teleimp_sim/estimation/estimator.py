@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from teleimp_sim.errors import EstimatorInputError, MarkerError
 from teleimp_sim.estimation import _compiled as _c
+from teleimp_sim.estimation import _emg_compiled as _ec
 from teleimp_sim.estimation.arm_triangle import (
     _CLUSTER,
     _WINDOW_LO,
@@ -41,7 +42,8 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _CHUNK = 2048  # estimates per chunk in estimate_batch
-_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+_ALL_VALID = np.ones(1, dtype=bool)  # stands for valid=None (the scan does not read it then)
+_scan_emg_block = _ec.scan_emg_block
 _empty = np.empty
 _new = object.__new__
 _estimate_frame = _c.estimate_frame
@@ -306,18 +308,14 @@ class StiffnessEstimator:
                 f"EMG sample at t = {t0:.6f} s is not after the previous one at "
                 f"t = {self._t_emg:.6f} s (out of order or duplicate)"
             )
-        va = None if valid is None else np.asarray(valid, dtype=bool).reshape(m)
-        if va is None or _all(va):
-            good = None  # every sample valid: one finite square sum vouches for all of them
-            last = m - 1
-            bad = not math.isfinite(np.vdot(pa, pa)) and not np.isfinite(pa).all()
-        else:
-            good = np.flatnonzero(va)
-            last = int(good[-1]) if good.size else -1
-            bad = bool(good.size) and not np.isfinite(pa[good]).all()
-        if bad:
-            rows = np.arange(m) if good is None else good
-            j = int(rows[np.flatnonzero(~np.isfinite(pa[rows]).all(axis=1))[0]])
+        va = _ALL_VALID if valid is None else np.asarray(valid, dtype=bool).reshape(m)
+        try:  # the last valid sample, or -2 - the first valid one that is not finite
+            last = _scan_emg_block(pa, va, valid is None)
+        except TypeError:  # not C-contiguous
+            pa, va = np.ascontiguousarray(pa), np.ascontiguousarray(va)
+            last = _scan_emg_block(pa, va, valid is None)
+        if last < -1:
+            j = -2 - last
             raise EstimatorInputError(
                 f"EMG sample at t = {t0 + j * step:.6f} s is marked valid but P_B = "
                 f"{pa[j, 0]}, P_T = {pa[j, 1]}; pass valid=False for samples EMG "
