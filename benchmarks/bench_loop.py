@@ -66,10 +66,10 @@ def part_costs(loop: TeleimpedanceLoop, steps: int) -> dict[str, float]:
     timed(loop.sim, "step2", "MuJoCo step1 + step2 (7 ticks)")
     timed(loop.estimator, "push_markers", "estimator (markers -> K_c)")
     timed(loop.estimator, "push_emg_block", "estimator (EMG samples)")
-    timed(loop.emg, "ramp", "EMG synthesis")
+    timed(loop.emg, "follow", "EMG synthesis")
     timed(loop.emg_proc, "process", "EMG processing")
     timed(loop.markers, "frame_from_data", "marker synthesis")
-    timed(loop.cns, "update", "CNS")
+    timed(loop.cns, "drive", "CNS (with its input and output)")
     timed(loop.operator, "act", "operator model")
     timed(loop.mapping, "reference", "mapping")
     timed(loop.channel, "send", "channel")
@@ -80,13 +80,8 @@ def part_costs(loop: TeleimpedanceLoop, steps: int) -> dict[str, float]:
     timed(loop._contacts, "read_wrench", "contact reader")
     timed(loop.sim, "check", "divergence check")
     timed(loop.controller, "output", "controller output (once)")
-    saved = {
-        name: getattr(loop_module, name)
-        for name in ("proprioception", "apply_command", "TaskState")
-    }
+    saved = {name: getattr(loop_module, name) for name in ("TaskState",)}
     labels = {
-        "proprioception": "CNS input and output",
-        "apply_command": "CNS input and output",
         "TaskState": "task hooks and metrics",
     }
     for name, f in saved.items():

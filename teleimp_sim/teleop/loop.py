@@ -4,7 +4,7 @@ Data flow (DESIGN.md), per physics tick ``n`` of 1/physics_hz:
 
 * reference tick (``reference`` rate, the start of :meth:`TeleimpedanceLoop.step`): the
   operator model (or the caller) gives an Intent, the subject's CNS turns it into a muscle
-  command (applied with :func:`teleimp_sim.human.cns.apply_command`), the task's
+  command and applies it (:meth:`teleimp_sim.human.cns.CNS.drive`), the task's
   ``before_step`` hook runs, and the slave takes the newest reference the channel delivered;
 * ``markers`` ticks: the motion-capture frame of the human's landmarks (noise, dropouts);
 * ``estimator`` ticks: the raw sEMG of the ticks since the last one, in one block (the
@@ -47,7 +47,6 @@ from teleimp_sim.human.cns import CNS, CNSConfig
 from teleimp_sim.human.command import (
     MuscleCommand,
     apply_command,
-    proprioception,
     set_rest_state,
 )
 from teleimp_sim.human.emg import ELECTRODE_MUSCLES, EMGConfig, EMGSynth
@@ -161,6 +160,7 @@ class TeleimpedanceLoop:
         act = self.scene.human.act_adr
         self._act_b = [int(act[names.index(n)]) for n in ELECTRODE_MUSCLES["biceps"]]
         self._act_t = [int(act[names.index(n)]) for n in ELECTRODE_MUSCLES["triceps"]]
+        self._heads = np.array(self._act_b + self._act_t, dtype=np.int64)
         self._contacts = ContactReader(m, self.scene.info.slave_geoms, self.task.task_geoms)
         self._slave_state = MujocoSlaveState(m, d, self.scene.slave, self.controller.config.site)
         # the task's touch sensors: one value, or a contiguous block, read per tick
@@ -229,8 +229,7 @@ class TeleimpedanceLoop:
             EMGConfig(fs_hz=self.schedule.physics_hz, emd_s=s.emg_delay_s),
             self.subject.emg_gain,
         )
-        self._level_prev = self._electrode_levels(d)
-        self.emg.reset(0.0, self._level_prev)
+        self.emg.reset(0.0, self._electrode_levels(d))
         self.emg_proc = EMGProcessor(
             self.schedule.physics_hz,
             EMGProcessingConfig(output_hz=self.schedule.physics_hz / self.schedule.divisors["emg"]),
@@ -285,9 +284,7 @@ class TeleimpedanceLoop:
         n = tick - self._emg_tick
         if n > 0:
             # the electrodes' activations ramp linearly from the last block's end to now
-            level = self._electrode_levels(d)
-            raw = self.emg.ramp(self._level_prev, level, n)
-            self._level_prev = level
+            raw = self.emg.follow(d.act, self._heads, n)
             self._emg_tick = tick
             blk = self.emg_proc.process(raw)
             self.estimator.push_emg_block(blk.t_first, blk.dt, blk.p, blk.valid)
@@ -334,9 +331,11 @@ class TeleimpedanceLoop:
         if command is None:
             if intent is None:
                 intent = self.operator.act(self._obs)
-            command = self.cns.update(t, intent, proprioception(d, sc.human))
+            # proprioception -> CNS -> muscle command applied, in one compiled call
+            command = self.cns.drive(t, intent, m, d)
+        else:
+            apply_command(m, d, command, sc.human)
         self.intent = intent
-        apply_command(m, d, command, sc.human)
         self.task.before_step(m, d, t, self._rng_task)
         received = self.channel.receive(t)
         if received is not None and received is not self._applied:
