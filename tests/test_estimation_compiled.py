@@ -23,6 +23,7 @@ from teleimp_sim.estimation import (
     marker_array_from_joint_angles,
 )
 from teleimp_sim.estimation import _compiled as _c
+from teleimp_sim.estimation import _compiled_model as _cm
 from teleimp_sim.estimation.arm_triangle import _CLUSTER, _WINDOW_LO_LIST, solve_one
 from teleimp_sim.estimation.components import MATH, solve
 from teleimp_sim.math import project_spd
@@ -170,15 +171,15 @@ def test_cholesky_and_solve() -> None:
     B = rng.normal(size=(6, 6))
     A = B @ B.T + 0.1 * np.eye(6)
     L = np.empty((6, 6))
-    assert _c.cholesky(A, 0.05, L)
+    assert _cm.cholesky(A, 0.05, L)
     np.testing.assert_allclose(L, np.linalg.cholesky(A - 0.05 * np.eye(6)), rtol=1e-12)
     w_min = np.linalg.eigvalsh(A)[0]
-    assert not _c.cholesky(A, w_min * (1 + 1e-6), L)  # just past positive definite
-    assert not _c.cholesky(np.full((6, 6), np.nan), 0.0, L)
-    assert _c.cholesky(A, 0.0, L)
+    assert not _cm.cholesky(A, w_min * (1 + 1e-6), L)  # just past positive definite
+    assert not _cm.cholesky(np.full((6, 6), np.nan), 0.0, L)
+    assert _cm.cholesky(A, 0.0, L)
     X = np.empty((6, 7))
     rhs = rng.normal(size=(6, 7))
-    _c.cholesky_solve(L, rhs, X)
+    _cm.cholesky_solve(L, rhs, X)
     np.testing.assert_allclose(X, np.linalg.solve(A, rhs), rtol=1e-10, atol=1e-12)
 
 
@@ -190,7 +191,7 @@ def test_project_spd_equals_numpy(shift: float) -> None:
     K = B @ B.T - shift * np.eye(6)
     ref, changed = project_spd(K, 1e-3)
     out = K.copy()
-    _c.project_spd(out, 1e-3)
+    _cm.project_spd(out, 1e-3)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
     if not changed:
         np.testing.assert_array_equal(out, K)
@@ -207,10 +208,9 @@ def _models() -> dict[str, StiffnessModel]:
 
 @pytest.mark.parametrize("name", list(_models()))
 def test_stiffness_equals_evaluate_one(name: str) -> None:
-    """stiffness equals StiffnessModel.evaluate_one (and so evaluate_terms): K_c, a_cc and the
+    """stiffness equals StiffnessModel.evaluate_one (and so evaluate_terms): K_c and the
     singular / projected flags, on random and near-singular postures."""
     model = _models()[name]
-    st = _st(model)
     rng = np.random.default_rng(17)
     q = _random_q(rng, 150)
     q[:5, 3] = [0.0, -1e-9, -1e-4, -0.02, -0.05]  # at and near the straight elbow
@@ -220,16 +220,18 @@ def test_stiffness_equals_evaluate_one(name: str) -> None:
     seen = set()
     for i in range(150):
         J, G = np.ascontiguousarray(Js[i]), np.ascontiguousarray(Gs[i])
-        flags = _c.stiffness(J, G, p[i], st, K)
         ref = model.evaluate_one(J, G, q[i], p[i])
-        assert flags == _c.SINGULAR * bool(ref.singular) | _c.PROJECTED * bool(ref.projected)
-        assert st[_c.S_A_CC] == pytest.approx(float(ref.a_cc), rel=1e-14)
+        a = float(model.a_cc(p[i]))
+        args = (model.Kbar_J, model.dls_sigma**2, model.dls_lambda**2, model.min_eig)
+        flags = _cm.stiffness(J, G, a, *args, K)
+        assert flags == _cm.SINGULAR * bool(ref.singular) | _cm.PROJECTED * bool(ref.projected)
+        assert a == pytest.approx(float(ref.a_cc), rel=1e-14)
         _close_K(K, ref.K_c)
         np.testing.assert_array_equal(K, K.T)
         seen.add(flags)
-    assert _c.SINGULAR in seen or _c.SINGULAR | _c.PROJECTED in seen
+    assert _cm.SINGULAR in seen or _cm.SINGULAR | _cm.PROJECTED in seen
     if name == "tiny Kbar (projected)":
-        assert any(f & _c.PROJECTED for f in seen)
+        assert any(f & _cm.PROJECTED for f in seen)
 
 
 # --- whole streaming updates -------------------------------------------------------------------

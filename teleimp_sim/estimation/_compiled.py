@@ -9,9 +9,7 @@ Hessian d tau_g/dq (:meth:`HumanArmKinematics.terms_of_floats
 term d(J^T f0)/dq (:meth:`HumanArmKinematics.load_torque_derivative
 <teleimp_sim.estimation.kinematics.HumanArmKinematics.load_torque_derivative>`), and eq. (5)
 with the damped pseudo-inverse and the SPD projection
-(:meth:`StiffnessModel.evaluate_one <teleimp_sim.estimation.stiffness_model.StiffnessModel.
-evaluate_one>`, whose near-singular branch is :meth:`StiffnessModel.evaluate_terms
-<teleimp_sim.estimation.stiffness_model.StiffnessModel.evaluate_terms>`). The formulas are those
+(:func:`teleimp_sim.estimation._compiled_model.stiffness`). The formulas are those
 of the modules named, written out on scalars; ``tests/test_estimation_compiled.py`` holds each
 routine equal to them.
 
@@ -33,10 +31,13 @@ import numpy as np
 from numba import njit
 from numba import types as nt
 
-# bits of the status that estimate_frame returns (the first four index EstimateFlags)
+from teleimp_sim.estimation._compiled_model import PROJECTED as PROJECTED  # a status bit
+from teleimp_sim.estimation._compiled_model import SINGULAR, stiffness
+
+# bits of the status that estimate_frame returns (the first four index EstimateFlags);
+# SINGULAR (a singular band of the arm triangle, or a damped near-singular J) and PROJECTED
+# (K_c projected to SPD) are those of _compiled_model
 HELD = 1  # a marker is missing: q and the shoulder position held
-SINGULAR = 2  # a singular band of the arm triangle, or a damped near-singular J
-PROJECTED = 4  # K_c was projected to SPD
 REJECTED = 8  # impossible marker geometry: q and the shoulder position held
 NEEDS_MODEL = 16  # a model variant: the caller evaluates K_c from wk's J and G_J
 MALFORMED = 64  # markers of the wrong shapes: nothing computed, nothing changed
@@ -352,166 +353,6 @@ def add_load_derivative(
             G[a, b] += h
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def cholesky(A: np.ndarray, shift: float, L: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """Lower Cholesky factor of ``A - shift I`` (symmetric, lower triangle read) into L;
-    False where LAPACK's potrf fails (a pivot not > 0, NaN included)."""
-    n = A.shape[0]
-    for j in range(n):
-        acc = A[j, j] - shift
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return False
-        ljj = math.sqrt(acc)
-        L[j, j] = ljj
-        for i in range(j + 1, n):
-            acc = A[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / ljj
-        for i in range(j):
-            L[i, j] = 0.0
-    return True
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def cholesky_solve(L: np.ndarray, B: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover
-    """``X = (L L^T)^-1 B`` for the lower Cholesky factor L (B and X: n x m), by forward and
-    back substitution on all m columns at once (rows of X contiguous)."""
-    n, m = B.shape
-    inv = np.empty(n)
-    for i in range(n):  # L Y = B
-        inv[i] = 1.0 / L[i, i]
-        for c in range(m):
-            X[i, c] = B[i, c]
-        for k in range(i):
-            lik = L[i, k]
-            for c in range(m):
-                X[i, c] -= lik * X[k, c]
-        for c in range(m):
-            X[i, c] *= inv[i]
-    for i in range(n - 1, -1, -1):  # L^T X = Y
-        for k in range(i + 1, n):
-            lki = L[k, i]
-            for c in range(m):
-                X[i, c] -= lki * X[k, c]
-        for c in range(m):
-            X[i, c] *= inv[i]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def project_spd(K: np.ndarray, min_eig: float) -> None:  # pragma: no cover - compiled
-    """Higham's projection of the symmetric K in place (:func:`teleimp_sim.math.project_spd`):
-    eigenvalues below ``min_eig`` raised to it, ``V diag(max(w, min_eig)) V^T`` symmetrized;
-    K unchanged when no eigenvalue is below."""
-    w, V = np.linalg.eigh(K)
-    if not np.any(w < min_eig):
-        return
-    n = K.shape[0]
-    P = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += V[i, k] * max(w[k], min_eig) * V[j, k]
-            P[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            K[i, j] = 0.5 * (P[i, j] + P[j, i])
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def stiffness(
-    J: np.ndarray, G: np.ndarray, p_sum: float, st: np.ndarray, K: np.ndarray
-) -> int:  # pragma: no cover - compiled
-    """Eq. (5) with its damping and SPD rules; writes K (6, 6) and ``st[S_A_CC]``.
-
-    ``a_cc = 1 + c1 tanh(c2 p_sum / 2)`` (eq. 10), ``K = P (a_cc Kbar_J - G_J) P^T``
-    symmetrized, with ``P = (J J^T)^-1 J = J^+T`` while ``J J^T - dls_sigma^2 I`` is positive
-    definite (:meth:`StiffnessModel.evaluate_one`). Otherwise the near-singular branch of
-    :meth:`StiffnessModel.evaluate_terms`: unless the bound ``||(J J^T)^-1 J||_F^2
-    dls_sigma^2 <= 1`` rules a singular J out, ``J J^T = V diag(w) V^T``,
-    ``lambda^2 = (1 - max(w_min, 0) / dls_sigma^2) dls_lambda^2`` when ``w_min <
-    dls_sigma^2`` (flag SINGULAR; 0 otherwise) and ``P = V diag(1 / (w + lambda^2)) V^T J``.
-    A K with ``K - min_eig I`` not positive definite is projected (flag PROJECTED). Returns
-    the flags.
-    """
-    a = 1.0 + st[C_C1] * math.tanh(0.5 * st[C_C2] * p_sum)
-    st[S_A_CC] = a
-    sig2 = st[C_SIG2]
-    A = np.empty((6, 6))
-    for i in range(6):
-        for j in range(i + 1):
-            acc = 0.0
-            for k in range(7):
-                acc += J[i, k] * J[j, k]
-            A[i, j] = acc
-            A[j, i] = acc
-    L = np.empty((6, 6))
-    P = np.empty((6, 7))
-    flags = 0
-    if not cholesky(A, sig2, L):  # sigma_min(J) < dls_sigma, or close: the batched rules
-        check = True
-        if cholesky(A, 0.0, L):
-            cholesky_solve(L, J, P)
-            acc = 0.0
-            for i in range(6):
-                for j in range(7):
-                    acc += P[i, j] * P[i, j]
-            check = acc * sig2 > 1.0
-        if check:
-            w, V = np.linalg.eigh(A)
-            lam2 = 0.0
-            if w[0] < sig2:
-                flags |= SINGULAR
-                lam2 = (1.0 - max(w[0], 0.0) / sig2) * st[C_LAMBDA2]
-            Ainv = np.empty((6, 6))  # V diag(1 / (w + lambda^2)) V^T
-            for i in range(6):
-                for k in range(6):
-                    acc = 0.0
-                    for m in range(6):
-                        acc += V[i, m] / (w[m] + lam2) * V[k, m]
-                    Ainv[i, k] = acc
-            for i in range(6):
-                for j in range(7):
-                    acc = 0.0
-                    for k in range(6):
-                        acc += Ainv[i, k] * J[k, j]
-                    P[i, j] = acc
-    else:
-        cholesky(A, 0.0, L)
-        cholesky_solve(L, J, P)
-    # K = P K_J P^T with K_J = a Kbar_J - G_J
-    KJ = np.empty((7, 7))
-    for k in range(7):
-        for j in range(7):
-            KJ[k, j] = a * st[C_KBAR + 7 * k + j] - G[k, j]
-    PK = np.empty((6, 7))
-    for i in range(6):
-        for j in range(7):
-            acc = 0.0
-            for k in range(7):
-                acc += P[i, k] * KJ[k, j]
-            PK[i, j] = acc
-    for i in range(6):
-        for j in range(6):
-            acc = 0.0
-            for k in range(7):
-                acc += PK[i, k] * P[j, k]
-            K[i, j] = acc
-    for i in range(6):
-        for j in range(i):
-            v = (K[i, j] + K[j, i]) * 0.5
-            K[i, j] = v
-            K[j, i] = v
-    min_eig = st[C_MIN_EIG]
-    if not cholesky(K, min_eig, L):
-        flags |= PROJECTED
-        project_spd(K, min_eig)
-    return flags
-
-
 # the one signature (C-contiguous float64 arrays, the markers possibly read-only): other
 # arguments raise TypeError, never compile a new specialization inside the loop
 _RO1 = nt.Array(nt.float64, 1, "C", readonly=True)
@@ -564,7 +405,9 @@ def estimate_frame(
     chain_terms(c, s, st[S_SHOULDER : S_SHOULDER + 3], st, T, J, G, z, o)
     if st[C_HAS_F0] != 0.0:
         add_load_derivative(z, o, st[C_F0 : C_F0 + 6], G)
+    a = 1.0 + st[C_C1] * math.tanh(0.5 * st[C_C2] * p_sum)  # eq. (10)
+    st[S_A_CC] = a
     if st[C_EVAL_K] == 0.0:
-        st[S_A_CC] = 1.0 + st[C_C1] * math.tanh(0.5 * st[C_C2] * p_sum)
         return status | NEEDS_MODEL
-    return status | stiffness(J, G, p_sum, st, K)
+    Kbar = st[C_KBAR : C_KBAR + 49].reshape((7, 7))
+    return status | stiffness(J, G, a, Kbar, st[C_SIG2], st[C_LAMBDA2], st[C_MIN_EIG], K)

@@ -296,8 +296,9 @@ def solve_one(
     length_tol: float,
     x1: float,
 ) -> tuple[Sequence[float], bool, bool, bool, Any]:
-    """:func:`joint_angles_from_marker_array` of one frame on plain floats (the streaming
-    hot path): markers as 6 rows of 3 floats, ``x1`` = sin(singular_angle).
+    """:func:`joint_angles_from_marker_array` of one frame on plain floats (the reference of
+    the streaming estimator's compiled update): markers as 6 rows of 3 floats, ``x1`` =
+    sin(singular_angle).
 
     Returns:
         (q, held, singular, rejected, chain): q as 7 floats [rad] (``q_prev`` when held or

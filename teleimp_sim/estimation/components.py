@@ -1,9 +1,11 @@
 """The arm triangle's inversion and the DH chain of Table I, written component by component.
 
 Each vector is a tuple of three components and each component is either a Python float or a
-numpy array of the batch shape, so the same closed-form code runs one streaming update on
-plain floats (no numpy call overhead: a few microseconds) and a recorded batch on arrays
-(vectorized). Only arithmetic operators and the functions of a :class:`Backend` are used.
+numpy array of the batch shape, so the same closed-form code runs one frame on plain floats
+(:func:`~teleimp_sim.estimation.arm_triangle.solve_one`: the reference of the streaming
+estimator's compiled update, :mod:`teleimp_sim.estimation._compiled`, and the re-solve of
+singular frames in a recorded sequence) and a recorded batch on arrays (vectorized). Only
+arithmetic operators and the functions of a :class:`Backend` are used.
 The public, documented entry points are in :mod:`teleimp_sim.estimation.arm_triangle` and
 :mod:`teleimp_sim.estimation.kinematics`; this module holds their shared core.
 """
@@ -100,8 +102,9 @@ def solve(
 ) -> Solution:
     """Closed-form inverse of the arm triangle (see :mod:`arm_triangle` for the method).
 
-    Written out in scalar components (no temporaries, no helper calls) because it is the hot
-    path of one streaming update.
+    Written out in scalar components (no temporaries, no helper calls), as
+    :func:`teleimp_sim.estimation._compiled.invert_arm_triangle` compiles it for one streaming
+    update.
 
     Args:
         mk: the six markers (shoulder, elbow, wrist, three cluster rows), each 3 components.

@@ -5,6 +5,11 @@ and processed EMG (700 Hz: normalized biceps and triceps envelopes P_B, P_T with
 flag from EMG processing). Each marker frame yields one :class:`StiffnessEstimate`: the arm
 triangle gives q, the model gives J, G_J and K_c (eq. 5) with the latest valid co-contraction.
 
+The arithmetic of one marker frame (arm triangle, chain terms, eq. 5 with its damping and SPD
+rules) is one compiled call, :func:`teleimp_sim.estimation._compiled.estimate_frame`, on state
+and constants the estimator keeps in preallocated arrays; the model variants (compliance
+mapping, pose-dependent Kbar_J) evaluate K_c in numpy from its J and G_J.
+
 Timestamps of each stream must increase strictly; a duplicate or out-of-order sample raises
 :class:`~teleimp_sim.errors.EstimatorInputError`. EMG flagged invalid (e.g. a dead electrode)
 is never used: the last valid P_B, P_T are held and the estimate is flagged ``emg_invalid``, as

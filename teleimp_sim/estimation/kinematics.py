@@ -18,7 +18,8 @@ eq. (2) ``G_J = d(J^T f0)/dq + d tau_g/dq`` enters eq. (5) as ``K_J - G_J``.
 Two routes compute the same quantities: :meth:`HumanArmKinematics.frames` and the methods
 built on it (the readable reference, any load), and :meth:`HumanArmKinematics.terms` /
 :meth:`~HumanArmKinematics.terms_of_floats` (pose, J and d tau_g/dq in one pass, for the
-estimator's batched and streaming hot paths); the tests hold them equal to 1e-12.
+estimator's batched path, and the float reference of its compiled streaming update,
+:func:`teleimp_sim.estimation._compiled.chain_terms`); the tests hold them equal to 1e-12.
 """
 
 from __future__ import annotations
@@ -330,7 +331,8 @@ class HumanArmKinematics:
         self, q: Sequence[float], origin: Sequence[float] = (0.0, 0.0, 0.0)
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Palm pose, J and d tau_g/dq of one configuration, computed on plain floats and
-        packed into numpy once: the streaming estimator's hot path.
+        packed into numpy once (the reference of the streaming estimator's compiled
+        :func:`~teleimp_sim.estimation._compiled.chain_terms`).
 
         Args:
             q: 7 joint angles [rad].

@@ -196,10 +196,12 @@ class StiffnessModel:
     def evaluate_one(
         self, J: FloatArray, G_J: FloatArray, q: FloatArray, p_sum: float
     ) -> StiffnessResult:
-        """:meth:`evaluate_terms` of one configuration, J (6, 7), G_J (7, 7): the streaming hot
-        path, with LAPACK's Cholesky routines called directly (scipy.linalg.lapack, no
-        wrapper checks). Equal to :meth:`evaluate_terms` to rounding; near-singular J and the
-        model variants go through :meth:`evaluate_terms` itself."""
+        """:meth:`evaluate_terms` of one configuration, J (6, 7), G_J (7, 7), with LAPACK's
+        Cholesky routines called directly (scipy.linalg.lapack, no wrapper checks). Equal to
+        :meth:`evaluate_terms` to rounding; near-singular J and the model variants go through
+        :meth:`evaluate_terms` itself. The streaming estimator evaluates eq. (5) compiled
+        (:func:`teleimp_sim.estimation._compiled.stiffness`, tested against this) and calls
+        this for the model variants."""
         if self.mapping != "stiffness" or self.dKbar_dq is not None:
             return self.evaluate_terms(J, G_J, q, p_sum)
         A = J.dot(J.T)  # ndarray.dot: what @ computes, without the matmul ufunc's overhead
