@@ -8,6 +8,7 @@ Tolerances: angles, poses and J to 1e-12 (the same closed forms on the same floa
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from teleimp_sim.estimation import (
     JOINT_RANGES_DEG,
     HumanArmKinematics,
     MarkerFrame,
+    StiffnessEstimate,
     StiffnessEstimator,
     StiffnessModel,
     marker_array_from_joint_angles,
@@ -335,7 +337,13 @@ def test_estimates_own_their_arrays() -> None:
     np.testing.assert_array_equal(e0.T_b_hand, T0)
     np.testing.assert_array_equal(e0.K_c, K0)
     assert not np.shares_memory(e0.K_c, e1.K_c)
-    assert e0 != e1 and e0.ellipsoid.eigenvalues.shape == (3,)
+    # built by filling its dict: the same object as the constructor's, frozen
+    ref = StiffnessEstimate(**{f.name: getattr(e1, f.name) for f in dataclasses.fields(e1)})
+    assert vars(ref) == vars(e1)  # the same fields, the same objects
+    assert repr(ref) == repr(e1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        e1.t = 0.0  # type: ignore[misc]
+    assert e1.ellipsoid is e1.ellipsoid and e1.ellipsoid.eigenvalues.shape == (3,)
 
 
 @pytest.mark.parametrize(
