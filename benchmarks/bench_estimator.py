@@ -2,10 +2,12 @@
 joint-angle error under marker noise.
 
 Speeds are also given as ratios against a baseline measured in the same run: MuJoCo's bare
-``mj_step`` of ``models/human_arm.xml`` (the simulated arm). Goals (issue 2): one update
-(markers + EMG -> K_c) median <= 50 us, the batched path >= 100,000 estimates/s.
+``mj_step`` of ``models/human_arm.xml`` (the simulated arm). Goals: one update (markers + EMG
+-> K_c) median <= 10 us (issue 2 asked 50 us; the compiled update, 10 us), the batched path
+>= 100,000 estimates/s. The EMG work of one 200 Hz tick (processing a block of 7 raw samples at
+1400 Hz, then pushing its 3 or 4 outputs to the estimator) is timed too.
 
-Run: ``python benchmarks/bench_estimator.py`` (about 30 s); writes
+Run: ``python benchmarks/bench_estimator.py`` (about 15 s); writes
 ``benchmarks/results/estimator.json``.
 """
 
@@ -22,7 +24,9 @@ import numpy as np
 
 from teleimp_sim.estimation import (
     JOINT_RANGES_DEG,
+    EMGProcessor,
     MarkerFrame,
+    MVCNormalization,
     StiffnessEstimator,
     StiffnessModel,
     estimate_batch,
@@ -86,6 +90,29 @@ def bench_streaming(model: StiffnessModel, rng: np.random.Generator, n: int = 60
     return out
 
 
+def bench_emg_block(rng: np.random.Generator, n: int = 6000) -> dict:
+    """One 200 Hz tick's EMG work: EMGProcessor.process of 7 raw samples (1400 Hz), then
+    StiffnessEstimator.push_emg_block of its output."""
+    fs, k = 1400.0, 7
+    raw = rng.standard_normal((k * n, 2)) * 1e-4
+    proc = EMGProcessor(fs, normalization=MVCNormalization(2e-4, 2e-4))
+    est = StiffnessEstimator(StiffnessModel.default())
+    pc = time.perf_counter
+    t_proc, t_push = np.empty(n), np.empty(n)
+    for i in range(n):
+        t0 = pc()
+        blk = proc.process(raw[k * i : k * (i + 1)])
+        t1 = pc()
+        est.push_emg_block(blk.t_first, blk.dt, blk.p, blk.valid)
+        t_push[i] = pc() - t1
+        t_proc[i] = t1 - t0
+    out = {}
+    for label, times in (("process_block", t_proc), ("push_emg_block", t_push)):
+        times = times[500:]  # warm-up (the 0.3 s settling of the filters included)
+        out[label] = {"median_s": float(np.median(times)), "p90_s": float(np.percentile(times, 90))}
+    return out
+
+
 def bench_batch(model: StiffnessModel, rng: np.random.Generator, n: int = 100000) -> dict:
     q = _postures(rng, n, 2.0)
     markers = marker_array_from_joint_angles(q, model.kinematics)
@@ -137,6 +164,8 @@ def main() -> None:
     model = StiffnessModel.default()
     step = bench_mj_step()
     stream = bench_streaming(model, rng)
+    emg = bench_emg_block(np.random.default_rng(SEED + 1))  # its own stream: the rest unchanged
+    stream |= {"emg_" + k: v for k, v in emg.items()}
     batch = bench_batch(model, rng)
     noise = bench_noise(model, rng)
     for v in stream.values():
@@ -154,7 +183,7 @@ def main() -> None:
         "streaming": stream,
         "batch": batch,
         "noise": noise,
-        "goals": {"update_median_s": 50e-6, "batch_estimates_per_s": 1e5},
+        "goals": {"update_median_s": 10e-6, "batch_estimates_per_s": 1e5},
     }
     load = result["load_average_1min_at_end"]
     print(f"load average (1 min): {load:.2f} on {os.cpu_count()} CPUs")
