@@ -106,3 +106,23 @@ def test_ellipsoid_axes_volume_and_asymmetry():
     Ka = K + np.array([[0, 50.0, 0], [-50.0, 0, 0], [0, 0, 0]])
     expected = np.linalg.norm(Ka - Ka.T) / np.linalg.norm(Ka + Ka.T)
     assert asymmetry(Ka) == pytest.approx(expected, rel=1e-12)
+
+
+def test_compiled_cholesky_and_solve_match_numpy() -> None:
+    from teleimp_sim.math.compiled import cholesky, cholesky_solve
+
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 6))
+    A = A @ A.T + 0.1 * np.eye(6)
+    L = np.empty((6, 6))
+    assert cholesky(A, 0.0, L)
+    np.testing.assert_allclose(L, np.linalg.cholesky(A), rtol=1e-12, atol=1e-12)
+    assert cholesky(A, 0.05, L)  # A - 0.05 I
+    np.testing.assert_allclose(L, np.linalg.cholesky(A - 0.05 * np.eye(6)), atol=1e-12)
+    assert cholesky(A, 0.0, L)
+    B = rng.normal(size=(6, 7))
+    X = np.empty((6, 7))
+    cholesky_solve(L, B, X)
+    np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
+    assert not cholesky(-A, 0.0, L)  # not positive definite
+    assert not cholesky(A, 1e6, L)

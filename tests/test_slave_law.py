@@ -40,20 +40,6 @@ def test_log3_matches_pinocchio_at_every_angle(angle: float) -> None:
         assert np.linalg.norm(out) == pytest.approx(angle, abs=1e-9)
 
 
-def test_cholesky_and_solve_match_numpy() -> None:
-    rng = np.random.default_rng(1)
-    A = rng.normal(size=(6, 6))
-    A = A @ A.T + 0.1 * np.eye(6)
-    L = np.empty((6, 6))
-    assert _law.cholesky(A, L)
-    np.testing.assert_allclose(L, np.linalg.cholesky(A), rtol=1e-12, atol=1e-12)
-    B = rng.normal(size=(6, 7))
-    X = np.empty((6, 7))
-    _law.cholesky_solve(L, B, X)
-    np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
-    assert not _law.cholesky(-A, L)  # not positive definite
-
-
 def test_design_matches_the_textbook_formulas() -> None:
     """Lambda, N^T and D of one compiled design against numpy at the same posture."""
     dyn = SlaveDynamics(XML)

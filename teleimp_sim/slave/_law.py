@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from teleimp_sim.math.compiled import cholesky, cholesky_solve
+
 # bits of the status that impedance_tick returns
 NEEDS_DESIGN = 1  # the posture or K moved past its tolerance: redesign, then call again
 TANK_LIMITED = 2
@@ -395,46 +397,6 @@ def impedance_tick(
 
 # ---------------------------------------------------------------------------- designs
 @njit(cache=True, nogil=True)
-def cholesky(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """Lower Cholesky factor of the symmetric ``A`` into ``L``; False if not positive definite
-    (the lower triangle of ``A`` is read)."""
-    n = A.shape[0]
-    for j in range(n):
-        acc = A[j, j]
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return False
-        ljj = math.sqrt(acc)
-        L[j, j] = ljj
-        for i in range(j + 1, n):
-            acc = A[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / ljj
-        for i in range(j):
-            L[i, j] = 0.0
-    return True
-
-
-@njit(cache=True, nogil=True)
-def cholesky_solve(L: np.ndarray, B: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover
-    """``X = (L L^T)^-1 B`` for the lower Cholesky factor ``L`` (B and X: n x m)."""
-    n, m = B.shape
-    for c in range(m):
-        for i in range(n):  # L y = b
-            acc = B[i, c]
-            for k in range(i):
-                acc -= L[i, k] * X[k, c]
-            X[i, c] = acc / L[i, i]
-        for i in range(n - 1, -1, -1):  # L^T x = y
-            acc = X[i, c]
-            for k in range(i + 1, n):
-                acc -= L[k, i] * X[k, c]
-            X[i, c] = acc / L[i, i]
-
-
-@njit(cache=True, nogil=True)
 def damping_design(
     K: np.ndarray,
     L: np.ndarray,
@@ -493,13 +455,13 @@ def design_dynamics(
     JMinv = Jc @ np.ascontiguousarray(Minv)
     Lam_inv = JMinv @ Jc.T
     L = np.zeros((6, 6))
-    if not cholesky(Lam_inv, L):  # singular posture: regularize
+    if not cholesky(Lam_inv, 0.0, L):  # singular posture: regularize
         tr = 0.0
         for i in range(6):
             tr += Lam_inv[i, i]
         for i in range(6):
             Lam_inv[i, i] += eps * tr
-        if not cholesky(Lam_inv, L):
+        if not cholesky(Lam_inv, 0.0, L):
             return False
     JsharpT = np.empty((6, n))
     cholesky_solve(L, JMinv, JsharpT)
@@ -541,7 +503,7 @@ def design(
     if not design_dynamics(Minv, J, kn_qn, gains[1], gains[2], gains[3], Lam, P, G):
         return False
     LL = np.zeros((6, 6))
-    if not cholesky(Lam, LL):
+    if not cholesky(Lam, 0.0, LL):
         return False
     K = Ks[K_AT_D]
     K[:, :] = Ks[K_NOW]
@@ -603,7 +565,7 @@ def clip_within_range(K: np.ndarray, ss: np.ndarray, floor: float, out: np.ndarr
         A[i, i] -= floor
         B[i, i] += 1.0 + tol
     L = np.empty((n, n))
-    if not (cholesky(A, L) and cholesky(B, L)):
+    if not (cholesky(A, 0.0, L) and cholesky(B, 0.0, L)):
         return False
     for i in range(n):
         for j in range(n):

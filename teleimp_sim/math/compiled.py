@@ -1,0 +1,59 @@
+"""Small dense linear algebra compiled with numba, shared by the compiled hot paths (the
+slave's control law, the streaming estimator): Cholesky factorization and solve on plain
+arrays, without LAPACK's call overhead on 6x6 problems. Numpy's error model (a division by
+zero gives inf or NaN). ``tests/test_math.py`` checks them against numpy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def cholesky(A: np.ndarray, shift: float, L: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Lower Cholesky factor of ``A - shift I`` (symmetric, lower triangle read) into L;
+    False where LAPACK's potrf fails (a pivot not > 0, NaN included)."""
+    n = A.shape[0]
+    for j in range(n):
+        acc = A[j, j] - shift
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        ljj = math.sqrt(acc)
+        L[j, j] = ljj
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / ljj
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def cholesky_solve(L: np.ndarray, B: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover
+    """``X = (L L^T)^-1 B`` for the lower Cholesky factor L (B and X: n x m), by forward and
+    back substitution on all m columns at once (rows of X contiguous)."""
+    n, m = B.shape
+    inv = np.empty(n)
+    for i in range(n):  # L Y = B
+        inv[i] = 1.0 / L[i, i]
+        for c in range(m):
+            X[i, c] = B[i, c]
+        for k in range(i):
+            lik = L[i, k]
+            for c in range(m):
+                X[i, c] -= lik * X[k, c]
+        for c in range(m):
+            X[i, c] *= inv[i]
+    for i in range(n - 1, -1, -1):  # L^T X = Y
+        for k in range(i + 1, n):
+            lki = L[k, i]
+            for c in range(m):
+                X[i, c] -= lki * X[k, c]
+        for c in range(m):
+            X[i, c] *= inv[i]
