@@ -12,7 +12,9 @@ so one agent step = 10 reference ticks = 70 physics ticks at 1400 Hz; recording 
   the goal of 200 steps/s;
 * an ``AsyncVectorEnv`` of 2: total steps/s, against the goal of 1.6x one env; and, because
   the machine may be shared, its workers' CPU time (children's rusage): steps per worker CPU
-  second, projected to two free cores as ``2 x that / (one env's steps per CPU second)``.
+  second, projected to two free cores as ``2 x that / (one env's steps per CPU second)``;
+* the machine's ceiling for that ratio: two single envs in two independent processes started
+  together (no vector env, no pipes), total steps/s over one env's.
 
 Rates are the median over ``--blocks`` blocks (the machine is shared; the best block is
 reported too). Prints a table and writes ``benchmarks/results/envs.json``. Run:
@@ -110,6 +112,35 @@ SENSE = (
     ("  mapping to the slave", "mapping", "reference"),
     ("  channel send", "channel", "send"),
 )
+
+
+def _solo_worker(env_id: str, n: int, blocks: int, barrier, out) -> None:
+    """One env in its own process, no vector env: its median agent steps/s into ``out``."""
+    register_envs()
+    env = gym.make(env_id, max_episode_steps=10**6)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(5):  # compiled code loaded, caches warm
+        env.step(env.action_space.sample())
+    barrier.wait()
+    out.put(_rate(lambda: env.step(env.action_space.sample()), n, blocks)["median"])
+    env.close()
+
+
+def independent_pair(env_id: str, n: int, blocks: int) -> float:
+    """Total agent steps/s of two single envs in two independent processes, started together:
+    what this machine allows two CPU-bound workers at best (no pipes, no batching)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    barrier, out = ctx.Barrier(2), ctx.Queue()
+    procs = [ctx.Process(target=_solo_worker, args=(env_id, n, blocks, barrier, out)) for _ in "ab"]
+    for p in procs:
+        p.start()
+    rates = [out.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return float(sum(rates))
 
 
 def _resolve(root, path: str):
@@ -228,6 +259,8 @@ def main(argv: list[str] | None = None) -> dict:
     vec_total = {k: 2.0 * v for k, v in vec_rate.items() if k != "median_per_cpu_s"}
     per_worker_cpu = vec_steps / worker_cpu if worker_cpu > 0 else float("nan")
 
+    pair = independent_pair(env_id, n, blocks)
+
     where = breakdown(inner, n, seed=0)
     env.close()
 
@@ -251,6 +284,8 @@ def main(argv: list[str] | None = None) -> dict:
         "env_steps_per_s_random_action": env_rand,
         "async2_total_steps_per_s": vec_total,
         "async2_ratio_to_one_env": vec_total["median"] / env_rand["median"],
+        "two_independent_processes_steps_per_s": pair,
+        "two_independent_processes_ratio_to_one_env": pair / env_rand["median"],
         "async2_worker_cpu_s": worker_cpu,
         "async2_parent_cpu_s": parent_cpu,
         "async2_steps_per_worker_cpu_s": per_worker_cpu,
@@ -284,6 +319,10 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"bound by mj_step alone: {bound:.0f} agent steps/s")
     print(f"env.step / bare mj_step: {result['ratio_env_step_to_bare_mj_step']:.0f}x")
     print(f"async(2) / one env: {result['async2_ratio_to_one_env']:.2f} (goal {GOAL_ASYNC_RATIO})")
+    print(
+        f"two independent single-env processes / one env: "
+        f"{result['two_independent_processes_ratio_to_one_env']:.2f} (this machine's ceiling)"
+    )
     print(
         f"async(2) per worker CPU second: {per_worker_cpu:.1f} steps; parent "
         f"{result['async2_parent_cpu_us_per_step']:.0f} us CPU per env step; projected ratio "

@@ -80,6 +80,18 @@ def rows() -> list[Row]:
                 add <= 0.5,
             )
         )
+        if "subject_moving_fast" in t:
+            fast = hum["added_over_muscled_bare"]["subject_moving_fast"]
+            out.append(
+                _row(
+                    "3",
+                    "the same through the loop's one-call entries (CNS.drive, EMGSynth.follow)",
+                    f"{t['subject_moving_fast']:.1f} us",
+                    f"+{100 * fast:.0f} % over the muscled arm's bare step",
+                    "<= +50 %",
+                    fast <= 0.5,
+                )
+            )
     sl = _load("slave")
     if sl:
         c = sl["controller_mujoco_state_200hz"]["median_us"]
@@ -156,6 +168,18 @@ def rows() -> list[Row]:
                 a >= 1.6,
             ),
         ]
+        if "two_independent_processes_ratio_to_one_env" in env:
+            c = env["two_independent_processes_ratio_to_one_env"]
+            out.append(
+                _row(
+                    "7",
+                    "the machine's ceiling: two single envs in two independent processes",
+                    f"{env['two_independent_processes_steps_per_s']:.0f} steps/s",
+                    f"{c:.2f}x one env",
+                    "(reference)",
+                    None,
+                )
+            )
     return out
 
 
