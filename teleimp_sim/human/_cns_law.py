@@ -26,6 +26,9 @@ import math
 import numpy as np
 from numba import njit
 
+from teleimp_sim.math.compiled import cholesky
+from teleimp_sim.math.compiled import cholesky_solve as spd_solve_factored
+
 # slots of the inverse-kinematics constants ``cf`` (ik_inverse)
 IK_LU = 0  # upper-arm length l_u [m]
 IK_LL = 1  # lower-arm length l_l [m]
@@ -168,30 +171,12 @@ def cholesky_solve(S: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:  # prag
     by LU (``np.linalg.solve``) when the factorization fails (as ``statics.spd_solve``)."""
     m = S.shape[0]
     L = np.zeros((m, m))
-    for j in range(m):
-        acc = S[j, j]
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            x[:] = np.linalg.solve(S, b)
-            return
-        ljj = math.sqrt(acc)
-        L[j, j] = ljj
-        for i in range(j + 1, m):
-            acc = S[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / ljj
-    for i in range(m):  # L y = b
-        acc = b[i]
-        for k in range(i):
-            acc -= L[i, k] * x[k]
-        x[i] = acc / L[i, i]
-    for i in range(m - 1, -1, -1):  # L^T x = y
-        acc = x[i]
-        for k in range(i + 1, m):
-            acc -= L[k, i] * x[k]
-        x[i] = acc / L[i, i]
+    if not cholesky(S, 0.0, L):
+        x[:] = np.linalg.solve(S, b)
+        return
+    X = np.empty((m, 1))
+    spd_solve_factored(L, np.ascontiguousarray(b).reshape((m, 1)), X)
+    x[:] = X[:, 0]
 
 
 @njit(cache=True, nogil=True)
