@@ -8,13 +8,18 @@ so one agent step = 10 reference ticks = 70 physics ticks at 1400 Hz; recording 
   (timing wrappers around the slave controller, ``Simulation.step1``/``step2``, the
   sensing/estimator work, the CNS, the task hooks, the contact reader and the observation;
   the wrappers add their own overhead, so the parts are indicative);
-* one env at the default agent rate: ``env.step`` steps/s (zero and random actions), against
-  the goal of 200 steps/s;
-* an ``AsyncVectorEnv`` of 2: total steps/s, against the goal of 1.6x one env; and, because
-  the machine may be shared, its workers' CPU time (children's rusage): steps per worker CPU
-  second, projected to two free cores as ``2 x that / (one env's steps per CPU second)``;
-* the machine's ceiling for that ratio: two single envs in two independent processes started
-  together (no vector env, no pipes), total steps/s over one env's.
+* one env at the default agent rate: ``env.step`` steps/s (zero and random actions, the latter
+  resetting when an episode ends, as a vector env's worker does), against the goal of
+  200 steps/s;
+* an ``AsyncVectorEnv`` of 2: total steps/s, against the goal of 1.6x one env, and the
+  parent's CPU time per vector step;
+* the machine's ceiling for that ratio: two single envs in two independent processes whose
+  blocks start together (no vector env, no pipes), total steps/s over one env's.
+
+The last two and a single env in its own process (the same worker as the pair's) are
+measured in interleaved rounds (one block of each per round), so a slow phase of the shared
+machine hits them alike; the ratios are those of the medians over the rounds (the per-round
+ratios are in the JSON).
 
 Rates are the median over ``--blocks`` blocks (the machine is shared; the best block is
 reported too). Prints a table and writes ``benchmarks/results/envs.json``. Run:
@@ -27,7 +32,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -114,33 +118,59 @@ SENSE = (
 )
 
 
-def _solo_worker(env_id: str, n: int, blocks: int, barrier, out) -> None:
-    """One env in its own process, no vector env: its median agent steps/s into ``out``."""
+def _random_step(env: gym.Env) -> None:
+    """One random-action step, resetting when the episode ended: the work a vector env's
+    worker does per step (random actions soon overload the wall and end the episode, and a
+    vector env then resets; timing one env without the resets would favour it)."""
+    _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+    if terminated or truncated:
+        env.reset()
+
+
+def _env_worker(env_id: str, n: int, rounds: int, barrier, out) -> None:
+    """One env in its own process, no vector env: at each round, after the barrier, one block
+    of ``n`` random steps; its steps/s into ``out``."""
     register_envs()
     env = gym.make(env_id, max_episode_steps=10**6)
     env.reset(seed=0)
     env.action_space.seed(0)
     for _ in range(5):  # compiled code loaded, caches warm
-        env.step(env.action_space.sample())
-    barrier.wait()
-    out.put(_rate(lambda: env.step(env.action_space.sample()), n, blocks)["median"])
+        _random_step(env)
+    for _ in range(rounds):
+        barrier.wait()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            _random_step(env)
+        out.put(n / (time.perf_counter() - t0))
     env.close()
 
 
-def independent_pair(env_id: str, n: int, blocks: int) -> float:
-    """Total agent steps/s of two single envs in two independent processes, started together:
-    what this machine allows two CPU-bound workers at best (no pipes, no batching)."""
-    import multiprocessing as mp
+class IndependentEnvs:
+    """``k`` single envs in ``k`` independent processes (no vector env, no pipes in the
+    stepping) whose blocks start together; with k = 2, what this machine allows two CPU-bound
+    workers at best, with k = 1 the same single env under the same conditions."""
 
-    ctx = mp.get_context("fork")
-    barrier, out = ctx.Barrier(2), ctx.Queue()
-    procs = [ctx.Process(target=_solo_worker, args=(env_id, n, blocks, barrier, out)) for _ in "ab"]
-    for p in procs:
-        p.start()
-    rates = [out.get() for _ in procs]
-    for p in procs:
-        p.join()
-    return float(sum(rates))
+    def __init__(self, env_id: str, n: int, rounds: int, k: int):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self._k = k
+        self._barrier, self._out = ctx.Barrier(k + 1), ctx.Queue()
+        self._procs = [
+            ctx.Process(target=_env_worker, args=(env_id, n, rounds, self._barrier, self._out))
+            for _ in range(k)
+        ]
+        for proc in self._procs:
+            proc.start()
+
+    def block(self) -> float:
+        """Total steps/s of one block run by all the processes at once."""
+        self._barrier.wait()
+        return float(sum(self._out.get() for _ in range(self._k)))
+
+    def close(self) -> None:
+        for proc in self._procs:
+            proc.join()
 
 
 def _resolve(root, path: str):
@@ -213,7 +243,7 @@ def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="WallPush", help="Gymnasium scenario name")
     p.add_argument("--steps", type=int, default=40, help="agent steps per block")
-    p.add_argument("--blocks", type=int, default=5, help="timing blocks")
+    p.add_argument("--blocks", type=int, default=9, help="timing blocks (rounds)")
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "envs.json")
     args = p.parse_args(argv)
     register_envs()
@@ -241,25 +271,32 @@ def main(argv: list[str] | None = None) -> dict:
     env_zero = _rate(lambda: env.step(zero), n, blocks)
     env.reset(seed=0)
     env.action_space.seed(0)
-    env_rand = _rate(lambda: env.step(env.action_space.sample()), n, blocks)
+    env_rand = _rate(lambda: _random_step(env), n, blocks)
 
-    # AsyncVectorEnv of 2; the workers' CPU time (from the children's rusage after they exit,
-    # construction and reset included) gives the rate per worker CPU second
-    child0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    parent0 = time.process_time()
+    # interleaved rounds, so that a slow phase of this shared machine hits all three alike:
+    # one env (random actions, resetting when an episode ends), an AsyncVectorEnv of 2, and
+    # two independent single-env processes (the machine's ceiling for the ratio)
     vec = gym.vector.AsyncVectorEnv([_make(env_id), _make(env_id)])
     vec.reset(seed=[0, 1])
     vec.action_space.seed(0)
-    vec_rate = _rate(lambda: vec.step(vec.action_space.sample()), n, blocks)
+    for _ in range(5):
+        vec.step(vec.action_space.sample())
+    single, pair = IndependentEnvs(env_id, n, blocks, 1), IndependentEnvs(env_id, n, blocks, 2)
+    one_r, vec_r, pair_r, vec_cpu = [], [], [], []
+    for _ in range(blocks):
+        one_r.append(single.block())
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(n):
+            vec.step(vec.action_space.sample())
+        vec_r.append(2 * n / (time.perf_counter() - t0))
+        vec_cpu.append((time.process_time() - c0) / n)
+        pair_r.append(pair.block())
+    single.close()
+    pair.close()
     vec.close()
-    parent_cpu = time.process_time() - parent0
-    child1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    worker_cpu = (child1.ru_utime + child1.ru_stime) - (child0.ru_utime + child0.ru_stime)
-    vec_steps = 2 * n * blocks
-    vec_total = {k: 2.0 * v for k, v in vec_rate.items() if k != "median_per_cpu_s"}
-    per_worker_cpu = vec_steps / worker_cpu if worker_cpu > 0 else float("nan")
-
-    pair = independent_pair(env_id, n, blocks)
+    ratio_vec = [v / o for v, o in zip(vec_r, one_r, strict=True)]
+    ratio_pair = [v / o for v, o in zip(pair_r, one_r, strict=True)]
+    vec_total = {"median": float(np.median(vec_r)), "best": float(np.max(vec_r))}
 
     where = breakdown(inner, n, seed=0)
     env.close()
@@ -283,21 +320,18 @@ def main(argv: list[str] | None = None) -> dict:
         "env_steps_per_s_zero_action": env_zero,
         "env_steps_per_s_random_action": env_rand,
         "async2_total_steps_per_s": vec_total,
-        "async2_ratio_to_one_env": vec_total["median"] / env_rand["median"],
-        "two_independent_processes_steps_per_s": pair,
-        "two_independent_processes_ratio_to_one_env": pair / env_rand["median"],
-        "async2_worker_cpu_s": worker_cpu,
-        "async2_parent_cpu_s": parent_cpu,
-        "async2_steps_per_worker_cpu_s": per_worker_cpu,
-        "async2_parent_cpu_us_per_step": 1e6 * parent_cpu / vec_steps,
-        "async2_projected_ratio_two_free_cores": 2.0
-        * per_worker_cpu
-        / env_rand["median_per_cpu_s"],
+        "async2_ratio_to_one_env": float(np.median(vec_r) / np.median(one_r)),
+        "async2_ratio_to_one_env_per_round": ratio_vec,
+        "async2_parent_cpu_us_per_vec_step": 1e6 * float(np.median(vec_cpu)),
+        "two_independent_processes_steps_per_s": float(np.median(pair_r)),
+        "two_independent_processes_ratio_to_one_env": float(np.median(pair_r) / np.median(one_r)),
+        "two_independent_processes_ratio_per_round": ratio_pair,
+        "one_env_steps_per_s_interleaved": float(np.median(one_r)),
         "ratio_env_step_to_bare_mj_step": (1e6 / env_rand["median"]) / mj_us,
         "goal_steps_per_s": GOAL_STEPS_S,
         "goal_async_ratio": GOAL_ASYNC_RATIO,
         "goal_met_one_env": env_rand["median"] >= GOAL_STEPS_S,
-        "goal_met_async": vec_total["median"] / env_rand["median"] >= GOAL_ASYNC_RATIO,
+        "goal_met_async": float(np.median(vec_r) / np.median(one_r)) >= GOAL_ASYNC_RATIO,
         "breakdown_us_per_agent_step": where,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -324,9 +358,9 @@ def main(argv: list[str] | None = None) -> dict:
         f"{result['two_independent_processes_ratio_to_one_env']:.2f} (this machine's ceiling)"
     )
     print(
-        f"async(2) per worker CPU second: {per_worker_cpu:.1f} steps; parent "
-        f"{result['async2_parent_cpu_us_per_step']:.0f} us CPU per env step; projected ratio "
-        f"on two free cores: {result['async2_projected_ratio_two_free_cores']:.2f}"
+        f"async(2) parent CPU per vec step: {result['async2_parent_cpu_us_per_vec_step']:.0f} us;"
+        f" per-round ratios {np.round(ratio_vec, 2).tolist()} (async), "
+        f"{np.round(ratio_pair, 2).tolist()} (two processes)"
     )
     print(f"goal {GOAL_STEPS_S:.0f} agent steps/s met: {result['goal_met_one_env']}")
     print("\nwhere one agent step's time goes (random actions), per agent step:")
