@@ -14,7 +14,9 @@ so one agent step = 10 reference ticks = 70 physics ticks at 1400 Hz; recording 
 * an ``AsyncVectorEnv`` of 2: total steps/s, against the goal of 1.6x one env, and the
   parent's CPU time per vector step;
 * the machine's ceiling for that ratio: two single envs in two independent processes whose
-  blocks start together (no vector env, no pipes), total steps/s over one env's.
+  blocks start together (no vector env, no pipes), total steps/s over one env's;
+* gymnasium's own cap on it: an AsyncVectorEnv of two stand-ins with this env's spaces,
+  observation and info whose step busy-waits one env's step time.
 
 The last two and a single env in its own process (the same worker as the pair's) are
 measured in interleaved rounds (one block of each per round), so a slow phase of the shared
@@ -173,6 +175,45 @@ class IndependentEnvs:
             proc.join()
 
 
+class _BusyEnv(gym.Env):
+    """A stand-in with the real env's spaces, observation and info whose step busy-waits the
+    real step's time: an AsyncVectorEnv of it measures gymnasium's own per-step cost."""
+
+    def __init__(self, obs_space, act_space, obs, info, step_s: float):
+        self.observation_space, self.action_space = obs_space, act_space
+        self._obs, self._info, self._step_s = obs, info, step_s
+
+    def reset(self, *, seed=None, options=None):
+        return self._obs, {}
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < self._step_s:
+            pass
+        return self._obs, 0.0, False, False, self._info
+
+
+def pipeline_cap(env: gym.Env, step_s: float, n: int) -> float:
+    """The AsyncVectorEnv(2) ratio to one env that gymnasium's own per-step work allows:
+    ``2 step_s / (wall time of a vector step)`` with two busy-wait stand-ins of ``step_s``."""
+    obs, _ = env.reset(seed=0)
+    _, _, _, _, info = env.step(env.action_space.sample())
+    spaces = (env.observation_space, env.action_space)
+
+    def make():
+        return _BusyEnv(*spaces, obs, info, step_s)
+
+    vec = gym.vector.AsyncVectorEnv([make, make])
+    vec.reset(seed=[0, 1])
+    walls = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        vec.step(vec.action_space.sample())
+        walls.append(time.perf_counter() - t0)
+    vec.close()
+    return 2.0 * step_s / float(np.median(walls))
+
+
 def _resolve(root, path: str):
     for part in filter(None, path.split(".")):
         root = getattr(root, part)
@@ -294,6 +335,7 @@ def main(argv: list[str] | None = None) -> dict:
     single.close()
     pair.close()
     vec.close()
+    cap = pipeline_cap(env, 1.0 / float(np.median(one_r)), 5 * n)
     ratio_vec = [v / o for v, o in zip(vec_r, one_r, strict=True)]
     ratio_pair = [v / o for v, o in zip(pair_r, one_r, strict=True)]
     vec_total = {"median": float(np.median(vec_r)), "best": float(np.max(vec_r))}
@@ -327,6 +369,7 @@ def main(argv: list[str] | None = None) -> dict:
         "two_independent_processes_ratio_to_one_env": float(np.median(pair_r) / np.median(one_r)),
         "two_independent_processes_ratio_per_round": ratio_pair,
         "one_env_steps_per_s_interleaved": float(np.median(one_r)),
+        "async2_pipeline_cap_ratio": cap,
         "ratio_env_step_to_bare_mj_step": (1e6 / env_rand["median"]) / mj_us,
         "goal_steps_per_s": GOAL_STEPS_S,
         "goal_async_ratio": GOAL_ASYNC_RATIO,
@@ -361,6 +404,10 @@ def main(argv: list[str] | None = None) -> dict:
         f"async(2) parent CPU per vec step: {result['async2_parent_cpu_us_per_vec_step']:.0f} us;"
         f" per-round ratios {np.round(ratio_vec, 2).tolist()} (async), "
         f"{np.round(ratio_pair, 2).tolist()} (two processes)"
+    )
+    print(
+        f"gymnasium's own cap (busy-wait stand-ins with this env's spaces, observation and "
+        f"info): {cap:.2f}"
     )
     print(f"goal {GOAL_STEPS_S:.0f} agent steps/s met: {result['goal_met_one_env']}")
     print("\nwhere one agent step's time goes (random actions), per agent step:")

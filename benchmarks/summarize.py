@@ -163,7 +163,13 @@ def rows() -> list[Row]:
                 "7",
                 "AsyncVectorEnv of 2",
                 f"{env['async2_total_steps_per_s']['median']:.0f} steps/s",
-                f"{a:.2f}x one env",
+                f"{a:.2f}x one env"
+                + (
+                    " in its own process, same rounds "
+                    f"({env['one_env_steps_per_s_interleaved']:.0f} steps/s)"
+                    if "one_env_steps_per_s_interleaved" in env
+                    else ""
+                ),
                 ">= 1.6x",
                 a >= 1.6,
             ),
@@ -175,7 +181,18 @@ def rows() -> list[Row]:
                     "7",
                     "the machine's ceiling: two single envs in two independent processes",
                     f"{env['two_independent_processes_steps_per_s']:.0f} steps/s",
-                    f"{c:.2f}x one env",
+                    f"{c:.2f}x the same one env",
+                    "(reference)",
+                    None,
+                )
+            )
+        if "async2_pipeline_cap_ratio" in env:
+            out.append(
+                _row(
+                    "7",
+                    "gymnasium's own cap: AsyncVectorEnv(2) of busy-wait stand-ins, same step time",
+                    f"{env['async2_pipeline_cap_ratio']:.2f}x one env",
+                    "this env's spaces, observation and info",
                     "(reference)",
                     None,
                 )
