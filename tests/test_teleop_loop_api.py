@@ -98,3 +98,17 @@ def test_the_mapping_state_is_made_once_per_engagement():
     np.testing.assert_allclose(s2.offset, [0.4, 0.0, 0.3])
     mp.offset = np.array([1.0, 2.0, 3.0])  # assigning a new array is seen too
     np.testing.assert_array_equal(mp.state().offset, [1.0, 2.0, 3.0])
+
+
+def test_warm_up_leaves_the_next_run_unchanged():
+    """warm_up() (one reset and one reference period, observers silent) changes nothing."""
+    config = load_scenario("wall_push").with_overrides(duration_s=0.3)
+    cold = TeleimpedanceLoop(config).run(3)
+    warm_loop = TeleimpedanceLoop(config)
+    seen = []
+    warm_loop.add_observer(seen.append)
+    assert warm_loop.warm_up() > 0.0
+    assert seen == []  # observers were not called
+    warm = warm_loop.run(3)
+    assert warm.metrics == cold.metrics
+    assert len(seen) == round(0.3 * 200)

@@ -45,8 +45,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     lst.set_defaults(func=cmd_list)
 
 
-def _metrics_document(config: Any, seed: int, result: Any, error: str | None) -> dict:
-    """The metrics JSON: run identity, timing and the task's metrics."""
+def _metrics_document(
+    config: Any, seed: int, result: Any, error: str | None, setup_s: float
+) -> dict:
+    """The metrics JSON: run identity, timing (the run's own wall time, and the setup before
+    it: the scene's construction and the compiled kernels' loading) and the task's
+    metrics."""
 
     def clean(v: float) -> float | None:
         return float(v) if math.isfinite(v) else None
@@ -59,6 +63,7 @@ def _metrics_document(config: Any, seed: int, result: Any, error: str | None) ->
         "seed": seed,
         "sim_time_s": result.sim_time_s,
         "wall_time_s": result.wall_time_s,
+        "setup_time_s": setup_s,
         "real_time_factor": clean(result.real_time_factor),
         "status": "diverged" if error else "ok",
         "error": error,
@@ -115,7 +120,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     if args.metrics is not None and not args.metrics.parent.is_dir():
         raise ConfigError(f"the folder of {str(args.metrics)!r} does not exist", field="--metrics")
+    t_setup = time.perf_counter()
     loop = TeleimpedanceLoop(config)
+    loop.warm_up()  # compiled kernels loaded outside the timed run
+    setup_s = time.perf_counter() - t_setup
     info = {"scenario": config.name, "operator": config.operator, "seed": config.seed}
     recorder = _recorder(loop, args.rerun, info) if args.rerun is not None else None
     viewer = _viewer(loop) if args.viewer else None
@@ -140,7 +148,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if viewer is not None:
         viewer.close()
     error = str(result.diverged) if result.diverged is not None else None
-    doc = _metrics_document(config, seed, result, error)
+    doc = _metrics_document(config, seed, result, error, setup_s)
     if args.metrics is not None:
         args.metrics.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     _print_summary(doc)
@@ -153,7 +161,8 @@ def _print_summary(doc: dict) -> None:
     print(f"{doc['scenario']} ({doc['task']}), operator {doc['operator']}, seed {doc['seed']}")
     print(
         f"  simulated {doc['sim_time_s']:.2f} s in {doc['wall_time_s']:.2f} s "
-        f"({doc['real_time_factor'] or 0:.2f}x real time), status {doc['status']}"
+        f"({doc['real_time_factor'] or 0:.2f}x real time; setup {doc['setup_time_s']:.2f} s), "
+        f"status {doc['status']}"
     )
     for k, v in doc["metrics"].items():
         print(f"  {k:24s} {'n/a' if v is None else f'{v:.4g}'}")

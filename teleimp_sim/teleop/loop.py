@@ -456,6 +456,25 @@ class TeleimpedanceLoop:
         for obs in self.observers:
             obs(snap)
 
+    def warm_up(self) -> float:
+        """Load the compiled kernels before a timed run: one reset and one reference period.
+
+        The kernels come from numba's on-disk cache (a first run on a machine compiles them,
+        for about half a minute), each on its first call; this makes those calls now, so
+        that a run's wall time measures the simulation alone. Observers are not called, and
+        the next :meth:`reset` (which :meth:`run` does) starts the run afresh, so results
+        are the same with or without it. Returns its wall time [s].
+        """
+        t0 = time.perf_counter()
+        observers, self.observers = self.observers, []
+        try:
+            self.reset(self.config.seed)
+            self.step()
+        finally:
+            self.observers = observers
+            self._obs = None  # a step() before the next reset() resets first
+        return time.perf_counter() - t0
+
     # ---- metrics and whole runs --------------------------------------------------------
     def metrics(self) -> dict[str, float]:
         """The task's metrics so far, its combined metric and the loop's counters."""
