@@ -37,8 +37,8 @@ def _models():
     yield _wall_mounted()
 
 
-@pytest.mark.parametrize("which", [0, 1], ids=["upright", "wall-mounted"])
-def test_mujoco_state_matches_pinocchio(which: int) -> None:
+def _updated_state(which: int) -> tuple[SlaveIndex, MujocoSlaveState, np.ndarray]:
+    """The slave of model ``which`` at Q0 with some joint speed, its state updated."""
     model, prefix = list(_models())[which]
     data = mujoco.MjData(model)
     idx = SlaveIndex.from_model(model, prefix=prefix)
@@ -47,6 +47,12 @@ def test_mujoco_state_matches_pinocchio(which: int) -> None:
     mujoco.mj_forward(model, data)
     st = MujocoSlaveState(model, data, idx)
     st.update(gravity=True)
+    return idx, st, dq
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["upright", "wall-mounted"])
+def test_mujoco_state_matches_pinocchio(which: int) -> None:
+    idx, st, dq = _updated_state(which)
     dyn = SlaveDynamics(XML, gravity_base=idx.gravity_base)
     dyn.update(Q0, dq)
     np.testing.assert_allclose(st.g, dyn.g, atol=1e-9)
@@ -110,14 +116,7 @@ def test_compiled_kinematics_match_mujocos_jacobians(which: int) -> None:
     """The fused tick's kinematics (from xaxis/xanchor/subtree_com) equal mj_jacSite's."""
     from teleimp_sim.slave import _law
 
-    model, prefix = list(_models())[which]
-    data = mujoco.MjData(model)
-    idx = SlaveIndex.from_model(model, prefix=prefix)
-    dq = np.linspace(-0.5, 0.6, 7)
-    idx.write_state(data, Q0, dq)
-    mujoco.mj_forward(model, data)
-    st = MujocoSlaveState(model, data, idx)
-    st.update(gravity=True)
+    _, st, _ = _updated_state(which)
     ws = np.zeros(_law.WORKSPACE_SIZE)
     _law.mujoco_kinematics(ws, *st.tick_tables[:8], *st.tick_tables[9:])
     v = _law.workspace_views(ws)

@@ -839,6 +839,35 @@ def mujoco_kinematics(
 
 
 @njit(cache=True, nogil=True)
+def workspace_tick(ws: np.ndarray, check_design: bool) -> int:  # pragma: no cover - compiled
+    """:func:`impedance_tick` on the workspace's views, its kinematics (q, dq, p, R, J, nle, g)
+    already there (from MuJoCo by :func:`mujoco_kinematics`, or copied from pinocchio)."""
+    ref_vec = ws[O_REF : O_REF + 15]
+    return impedance_tick(
+        ws[O_Q : O_Q + 7],
+        ws[O_DQ : O_DQ + 7],
+        ws[O_P : O_P + 3],
+        ws[O_R : O_R + 9].reshape((3, 3)),
+        ws[O_J : O_J + 42].reshape((6, 7)),
+        ws[O_NLE : O_NLE + 7],
+        ws[O_GR : O_GR + 7],
+        ref_vec[0:3],
+        ws[O_RD : O_RD + 9].reshape((3, 3)),
+        ref_vec[3:9],
+        ws[O_U : O_U + 13],
+        ws[O_KS : O_KS + 144].reshape((4, 6, 6)),
+        ws[O_M12 : O_M12 + 156].reshape((12, 13)),
+        ws[O_G : O_G + 105].reshape((7, 15)),
+        ws[O_LIM : O_LIM + 7 * N_LIM].reshape((N_LIM, 7)),
+        ws[O_CF : O_CF + N_CONFIG],
+        ws[O_ST : O_ST + N_STATE],
+        ws[O_TAU : O_TAU + 7],
+        ws[O_W : O_W + 6],
+        check_design,
+    )
+
+
+@njit(cache=True, nogil=True)
 def mujoco_tick(
     ws: np.ndarray,
     qpos: np.ndarray,
@@ -859,30 +888,8 @@ def mujoco_tick(
     mujoco_kinematics(
         ws, qpos, qvel, xaxis, xanchor, site_xpos, site_xmat, subtree_com, qfrc_bias, ints, frame
     )
-    ref_vec = ws[O_REF : O_REF + 15]
+    status = workspace_tick(ws, check_design)
     tau = ws[O_TAU : O_TAU + 7]
-    status = impedance_tick(
-        ws[O_Q : O_Q + 7],
-        ws[O_DQ : O_DQ + 7],
-        ws[O_P : O_P + 3],
-        ws[O_R : O_R + 9].reshape((3, 3)),
-        ws[O_J : O_J + 42].reshape((6, 7)),
-        ws[O_NLE : O_NLE + 7],
-        ws[O_GR : O_GR + 7],
-        ref_vec[0:3],
-        ws[O_RD : O_RD + 9].reshape((3, 3)),
-        ref_vec[3:9],
-        ws[O_U : O_U + 13],
-        ws[O_KS : O_KS + 144].reshape((4, 6, 6)),
-        ws[O_M12 : O_M12 + 156].reshape((12, 13)),
-        ws[O_G : O_G + 105].reshape((7, 15)),
-        ws[O_LIM : O_LIM + 7 * N_LIM].reshape((N_LIM, 7)),
-        ws[O_CF : O_CF + N_CONFIG],
-        ws[O_ST : O_ST + N_STATE],
-        tau,
-        ws[O_W : O_W + 6],
-        check_design,
-    )
     c0 = ints[I_CTRL]
     if status != NEEDS_DESIGN and c0 >= 0:
         for k in range(7):

@@ -57,7 +57,7 @@ from numpy.typing import NDArray
 
 from teleimp_sim.errors import ControllerError
 from teleimp_sim.slave import _law
-from teleimp_sim.slave._law import design, impedance_tick, mujoco_tick, new_reference
+from teleimp_sim.slave._law import design, mujoco_tick, new_reference, workspace_tick
 from teleimp_sim.slave.config import ImpedanceConfig, ImpedanceReference
 from teleimp_sim.slave.dynamics import MujocoSlaveState, SlaveDynamics
 from teleimp_sim.slave.index import SlaveIndex
@@ -67,7 +67,6 @@ from teleimp_sim.slave.model import N_JOINTS
 FloatArray = NDArray[np.float64]
 _SINGULAR_EPS = 1e-8  # relative regularization of Lambda^-1 at singular postures
 _vdot = np.vdot
-_ZERO7 = np.zeros(N_JOINTS)
 
 
 class ImpedanceOutput(NamedTuple):
@@ -205,7 +204,6 @@ class CartesianImpedanceController:
         self._D = np.zeros((6, 6))
         self._Lam = np.eye(6)
         self._P = np.eye(N_JOINTS)  # nullspace projector N^T of the last design
-        self._p_d, self._v_d = self._ref_vec[:3], self._ref_vec[3:9]
         self._gains = np.array(
             [
                 cfg.damping_ratio,
@@ -335,8 +333,10 @@ class CartesianImpedanceController:
         q = np.ascontiguousarray(q, dtype=float)
         dq = np.ascontiguousarray(dq, dtype=float)
         dyn.update_kinematics(q, dq, gravity=self._gravity)
-        g = dyn.g if self._gravity else _ZERO7
-        self._tick(q, dq, dyn.p, dyn.R, dyn.J, dyn.nle, g, ref)
+        kq, kdq, kp, kR, kJ, knle, kg = self._kin
+        kq[:], kdq[:], kp[:], kR[:], kJ[:], knle[:] = q, dq, dyn.p, dyn.R, dyn.J, dyn.nle
+        kg[:] = dyn.g if self._gravity else 0.0
+        self._run(ref, None, None)
         return self.output()
 
     def torque(self, state: MujocoSlaveState, ref: ImpedanceReference) -> FloatArray:
@@ -348,29 +348,41 @@ class CartesianImpedanceController:
         The returned array is the controller's own buffer, overwritten at the next tick:
         copy it to keep it.
         """
-        return self._mujoco_tick(state, ref, state.tick_tables)
+        return self._run(ref, state, state.tick_tables)
 
     def apply(self, state: MujocoSlaveState, ref: ImpedanceReference) -> None:
         """:meth:`torque`, written straight into the slave's ``ctrl`` of ``state``'s data
         (one compiled call per tick; the closed loop's way in)."""
-        self._mujoco_tick(state, ref, state.apply_tables)
+        self._run(ref, state, state.apply_tables)
 
-    def _mujoco_tick(
-        self, state: MujocoSlaveState, ref: ImpedanceReference, tables: tuple
+    def _run(
+        self, ref: ImpedanceReference, state: MujocoSlaveState | None, tables: tuple | None
     ) -> FloatArray:
+        """The control law of one tick (see the module docstring); returns the torque.
+
+        The law itself is compiled (:mod:`teleimp_sim.slave._law`): on MuJoCo's data
+        (``state`` and its ``tables``) one call reads the kinematics and writes ``ctrl``; with
+        ``state`` None the kinematics are already in the workspace (pinocchio's). Here are a
+        new reference and the redesign when the law asks for one.
+        """
         if ref is not self._ref:
             self._new_reference(ref)
         if self._q_null is None:
-            self.set_posture(state.q)
-        status = mujoco_tick(self._ws, *tables, True)
+            self.set_posture(state.q if state is not None else self._kin[0])
+        ws = self._ws
+        status = workspace_tick(ws, True) if tables is None else mujoco_tick(ws, *tables, True)
         damping_updated = status == _law.NEEDS_DESIGN
         if damping_updated:
             # redesign at this posture with the K of the last tick, then the law again
             q, J = self._kin[0], self._kin[4]
-            self._redesign(q, J, state.inverse_inertia())
-            status = mujoco_tick(self._ws, *tables, False)
-        kin = self._kin
-        self._last = (kin[2], kin[3], status, damping_updated)
+            Minv = (
+                state.inverse_inertia() if state is not None else self.dynamics.inverse_inertia(q)
+            )
+            self._redesign(q, J, Minv)
+            status = (
+                workspace_tick(ws, False) if tables is None else mujoco_tick(ws, *tables, False)
+            )
+        self._last = (status, damping_updated)
         self._count_events(status, damping_updated)
         return self._tau
 
@@ -378,7 +390,8 @@ class CartesianImpedanceController:
         """The full output of the last evaluation (copies; valid until the next tick)."""
         if self._last is None:
             raise RuntimeError("the controller has not been evaluated since its reset")
-        p, R, status, upd = self._last
+        status, upd = self._last
+        p, R = self._kin[2], self._kin[3]
         e = self._e.copy()
         K = self._K_view.copy()
         projected, clipped = self._cmd_flags
@@ -404,40 +417,6 @@ class CartesianImpedanceController:
             bool(status & _law.VELOCITY_LIMIT_ACTIVE),
             upd,
         )
-
-    def _tick(
-        self,
-        q: FloatArray,
-        dq: FloatArray,
-        p: FloatArray,
-        R: FloatArray,
-        J: FloatArray,
-        nle: FloatArray,
-        g: FloatArray,
-        ref: ImpedanceReference,
-    ) -> FloatArray:
-        """The control law of one tick (see the module docstring); returns the torque.
-
-        The law itself is compiled (:func:`teleimp_sim.slave._law.impedance_tick`); here are
-        a new reference and the redesign when the law asks for one (pinocchio's M^-1).
-        """
-        if ref is not self._ref:
-            self._new_reference(ref)
-        if self._q_null is None:
-            self.set_posture(q)
-        args = (
-            self._p_d, self._R_d, self._v_d, self._u, self._Ks, self._M12, self._G,
-            self._lim, self._cf, self._st, self._tau, self._w,
-        )  # fmt: skip
-        status = impedance_tick(q, dq, p, R, J, nle, g, *args, True)
-        damping_updated = status == _law.NEEDS_DESIGN
-        if damping_updated:
-            # redesign at this posture with the K of the last tick, then the law again
-            self._redesign(q, J, self.dynamics.inverse_inertia(q))
-            status = impedance_tick(q, dq, p, R, J, nle, g, *args, False)
-        self._last = (p, R, status, damping_updated)
-        self._count_events(status, damping_updated)
-        return self._tau
 
     def _count_events(self, status: int, damping_updated: bool) -> None:
         projected, clipped = self._cmd_flags
