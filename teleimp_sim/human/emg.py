@@ -374,7 +374,7 @@ class EMGSynth:
         if not ((type(n) is int or isinstance(n, np.integer)) and 0 < n <= _LINE):
             raise EMGError(f"the number of samples n must be an integer in 1..{_LINE}, got {n!r}")
         if self._pool is not None or self._faults:  # the general path
-            return self.ramp(self.last_levels, self._head_levels(act, heads), n)
+            return self.ramp(self.last_levels, self.head_levels(act, heads), n)
         st = self._st
         if st[law.ST_POS] + n > self._w.shape[0]:
             self._generate(n)
@@ -383,7 +383,7 @@ class EMGSynth:
             act, heads, self._w_all, self._line, st, self._cf, self._w, self._f, n, x
         )
         if status != law.OK:
-            e = np.array(self._head_levels(act, heads))
+            e = np.array(self.head_levels(act, heads))
             self._check(e, "electrode activations")
             raise EMGError(f"electrode activations must lie in [0, 1], got {e}")
         self._n += n
@@ -395,9 +395,10 @@ class EMGSynth:
         cf = self._cf
         return float(cf[law.CF_LAST_B]), float(cf[law.CF_LAST_T])
 
-    def _head_levels(
+    def head_levels(
         self, act: NDArray[np.float64], heads: NDArray[np.int64]
     ) -> tuple[float, float]:
+        """:meth:`levels` of the heads at ``heads`` in ``act`` (the layout of :meth:`follow`)."""
         h = np.asarray(act)[heads].tolist()
         return self.levels(h[:2], h[2:])
 

@@ -158,9 +158,8 @@ class TeleimpedanceLoop:
         self._truth = MarkerTruthReader(m, HUMAN_PREFIX)
         names = self.scene.human.muscle_names
         act = self.scene.human.act_adr
-        self._act_b = [int(act[names.index(n)]) for n in ELECTRODE_MUSCLES["biceps"]]
-        self._act_t = [int(act[names.index(n)]) for n in ELECTRODE_MUSCLES["triceps"]]
-        self._heads = np.array(self._act_b + self._act_t, dtype=np.int64)
+        heads = [*ELECTRODE_MUSCLES["biceps"], *ELECTRODE_MUSCLES["triceps"]]
+        self._heads = np.array([int(act[names.index(n)]) for n in heads], dtype=np.int64)
         self._contacts = ContactReader(m, self.scene.info.slave_geoms, self.task.task_geoms)
         self._slave_state = MujocoSlaveState(m, d, self.scene.slave, self.controller.config.site)
         # the task's touch sensors: one value, or a contiguous block, read per tick
@@ -229,7 +228,7 @@ class TeleimpedanceLoop:
             EMGConfig(fs_hz=self.schedule.physics_hz, emd_s=s.emg_delay_s),
             self.subject.emg_gain,
         )
-        self.emg.reset(0.0, self._electrode_levels(d))
+        self.emg.reset(0.0, self.emg.head_levels(d.act, self._heads))
         self.emg_proc = EMGProcessor(
             self.schedule.physics_hz,
             EMGProcessingConfig(output_hz=self.schedule.physics_hz / self.schedule.divisors["emg"]),
@@ -267,11 +266,6 @@ class TeleimpedanceLoop:
         return self._obs
 
     # ---- helpers ---------------------------------------------------------------------
-    def _electrode_levels(self, d: mujoco.MjData) -> tuple[float, float]:
-        """Electrode activations (weighted means of the heads' activations) now."""
-        act = d.act.tolist()
-        return self.emg.levels([act[i] for i in self._act_b], [act[i] for i in self._act_t])
-
     def _sense(self, tick: int) -> None:
         """Markers, EMG and estimator work due at physics tick ``tick`` (after its step1)."""
         d = self.sim.data
